@@ -1,0 +1,1 @@
+"""The ``ecotai`` command line (click). Parses, loads, prints; holds no logic."""
