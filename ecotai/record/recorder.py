@@ -143,6 +143,7 @@ class Recorder:
         # sample: ~50x cheaper); the buffer is emptied every `flush_tick_s` of wall time.
         self._buf: dict[str, tuple[list[float], list[int], list[float]]] = {}
         self._pending = 0
+        self._static_dirty = False
         self._max_pending = int(max_pending)
         self._flush_tick_s = float(flush_tick_s)
         self._last_send = time.monotonic()
@@ -186,6 +187,7 @@ class Recorder:
             style = rr.SeriesLines(names=name, colors=_rgba(color))
         self._rec.log(entity, style, static=True)
         self._series[entity] = unit
+        self._static_dirty = True
 
     def scalars(self, values: Mapping[str, float | None], units: Mapping[str, str] | None = None) -> None:
         """Log one sample per entity at the current time; None and NaN values are skipped.
@@ -217,6 +219,9 @@ class Recorder:
 
     def _send_scalars(self) -> None:
         """Send the buffered scalar samples as columns (one call per entity)."""
+        if self._static_dirty:  # new series names/units: get them to the file early
+            self._static_dirty = False
+            self._rec.flush()
         for entity, (ts, steps, vs) in self._buf.items():
             if not ts:
                 continue
@@ -257,6 +262,7 @@ class Recorder:
         self._check_open()
         text = json.dumps(to_jsonable(obj), indent=2, allow_nan=False)
         self._rec.log(entity, rr.TextDocument(text, media_type="text/plain"), static=True)
+        self._rec.flush()  # settings/summary must be in the file even if the process dies next
 
     # -- geometry -------------------------------------------------------------
     def line_strip(
@@ -269,19 +275,39 @@ class Recorder:
         label: str | None = None,
         static: bool = False,
     ) -> None:
-        """Log one 2-D line strip (``points_xy`` shape [n, 2]) or several (a list of such arrays)."""
+        """Log one 2-D line strip (``points_xy`` shape [n, 2]) or several (a list of such arrays).
+
+        Per-step strips are cheapest without styling: set colors once with :meth:`strip_style`.
+        """
         self._check_open()
         strips = _as_strips(points_xy)
+        if color is None and radius is None and label is None:
+            arch = rr.LineStrips2D.from_fields(strips=strips)
+        else:
+            arch = rr.LineStrips2D(strips, colors=_rgba(color), radii=radius, labels=label)
+        self._rec.log(entity, arch, static=static)
+
+    def strip_style(
+        self,
+        entity: str,
+        *,
+        colors: Sequence[Sequence[int]] | None = None,
+        labels: Sequence[str] | None = None,
+        radius: float | None = None,
+    ) -> None:
+        """Static colors/labels (one per strip, in order) and radius for the strips at ``entity``."""
+        self._check_open()
         self._rec.log(
             entity,
-            rr.LineStrips2D(
-                strips,
-                colors=_rgba(color),
+            rr.LineStrips2D.from_fields(
+                colors=None if colors is None else [_rgba(c) for c in colors],
+                labels=None if labels is None else list(labels),
                 radii=radius,
-                labels=label,
+                show_labels=labels is not None,
             ),
-            static=static,
+            static=True,
         )
+        self._static_dirty = True
 
     def points(
         self,

@@ -1,0 +1,298 @@
+"""``SimLogger``: what the co-simulation loop logs at every control step.
+
+The loop calls::
+
+    log = SimLogger("recordings/run.rrd", log_dp=False)
+    log.start(settings, signals=scenario.signals)         # static settings + signal positions
+    for k, ...:
+        log.step(t_s, k, plant=state, obs=obs, command=cmd,
+                 d_safe_m=d_safe, signal_states={"s1": "R", ...})
+        log.event("red-light violation at s3", "ERROR")     # violations, fallbacks, replans
+    log.finish(summary)                                     # static summary, closes the file
+
+Every argument is a plain Python/NumPy value or an object with the attributes of
+``PlantState`` / ``Observation`` / ``Command`` (docs/INTERFACES.md); a dict with the
+same keys works too. Missing values are simply not logged. Entity paths are
+listed in :mod:`ecotai.record.blueprint`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ecotai.record.recorder import Recorder
+
+#: Signal state -> scalar code logged at ``signals/<id>/state``.
+STATE_CODE = {"G": 0.0, "g": 0.0, "Y": 1.0, "y": 1.0, "R": 2.0, "r": 2.0}
+
+EGO_COLOR = (31, 119, 180)
+LEAD_COLOR = (214, 39, 40)
+RED_COLOR = (200, 0, 0)
+
+# (entity, attribute of PlantState)
+_PLANT_FIELDS = (
+    ("ego/position_m", "position_m"),
+    ("ego/speed_mps", "speed_mps"),
+    ("ego/accel_mps2", "accel_mps2"),
+    ("ego/soc", "soc"),
+    ("ego/fuel_g", "fuel_g"),
+    ("ego/fuel_rate_gps", "fuel_rate_gps"),
+    ("ego/engine_speed_rpm", "engine_speed_rpm"),
+    ("ego/engine_torque_nm", "engine_torque_nm"),
+    ("ego/bsg_torque_nm", "bsg_torque_nm"),
+    ("ego/gear", "gear"),
+)
+
+
+def _get(obj: Any, name: str, default: Any = None) -> Any:
+    """``obj[name]`` for a mapping, ``obj.name`` otherwise (None-safe)."""
+    if obj is None:
+        return default
+    if isinstance(obj, Mapping):
+        return obj.get(name, default)
+    return getattr(obj, name, default)
+
+
+def _num(x: Any) -> float | None:
+    if x is None:
+        return None
+    try:
+        return float(x)
+    except (TypeError, ValueError):
+        return None
+
+
+class SimLogger:
+    """Logs a co-simulation run, one control step at a time, to an ``.rrd`` file.
+
+    Args:
+        recorder: an open :class:`Recorder` or a path for a new one.
+        log_dp: also log the cost-to-go slice (``command.plan["cost_to_go"]``).
+        dp_every: log the cost-to-go slice every this many steps (decimation in time).
+        dp_max_cells: decimate the slice by striding to at most this many cells per axis.
+        plan_every: log the plan/prediction line strips every this many steps.
+    """
+
+    def __init__(
+        self,
+        recorder: Recorder | str | Path,
+        *,
+        log_dp: bool = False,
+        dp_every: int = 10,
+        dp_max_cells: int = 64,
+        plan_every: int = 1,
+    ) -> None:
+        self.rec = recorder if isinstance(recorder, Recorder) else Recorder(recorder)
+        self.log_dp = bool(log_dp)
+        self.dp_every = max(1, int(dp_every))
+        self.dp_max_cells = max(2, int(dp_max_cells))
+        self.plan_every = max(1, int(plan_every))
+        self._signals: dict[str, float] = {}  # id -> position [m]
+        self._steps = 0
+        self._started = False
+
+    @property
+    def path(self) -> Path:
+        """The recording's file."""
+        return self.rec.path
+
+    # -- run ------------------------------------------------------------------
+    def start(self, settings: Mapping[str, Any], *, signals: Iterable[Any] | None = None) -> None:
+        """Store the run's settings (static ``run/settings``) and declare the series.
+
+        ``signals``: the scenario's signals (objects or dicts with ``id`` and
+        ``position_m``; timing fields are stored too when present).
+        """
+        self.rec.static_json("run/settings", dict(settings))
+        rec = self.rec
+        rec.declare_series("ego/speed_mps", label="ego speed", color=EGO_COLOR)
+        rec.declare_series("lead/speed_mps", label="lead speed", color=LEAD_COLOR)
+        rec.declare_series("ego/target_speed_mps", label="target speed", color=(120, 120, 120))
+        rec.declare_series("ego/position_m", label="ego position", color=EGO_COLOR)
+        rec.declare_series("lead/position_m", label="lead position", color=LEAD_COLOR)
+        rec.declare_series("gap/gap_m", label="gap", color=EGO_COLOR)
+        rec.declare_series("gap/d_safe_m", label="d_safe", color=(255, 127, 14))
+        rec.declare_series("ego/soc", label="SoC", unit="-")
+        rec.declare_series("ego/gear", label="gear", unit="-")
+        rec.declare_series("solver/solve_ms", label="solve time", unit="ms")
+        rec.strip_style("plan/speed", colors=[EGO_COLOR, LEAD_COLOR], labels=["ego plan", "lead prediction"])
+        rec.strip_style("plan/position", colors=[EGO_COLOR, LEAD_COLOR], labels=["ego plan", "lead prediction"])
+        info = []
+        for sig in signals or ():
+            sid = str(_get(sig, "id"))
+            pos = _num(_get(sig, "position_m"))
+            if pos is None:
+                continue
+            self._declare_signal(sid, pos)
+            item = {"id": sid, "position_m": pos}
+            for key in ("cycle_s", "green_s", "yellow_s", "red_s", "offset_s"):
+                val = _num(_get(sig, key))
+                if val is not None:
+                    item[key] = val
+            info.append(item)
+        if info:
+            self.rec.static_json("run/signals", info)
+        self._started = True
+
+    def _declare_signal(self, sid: str, position_m: float) -> None:
+        if sid in self._signals:
+            return
+        self._signals[sid] = position_m
+        self.rec.declare_series(f"signals/{sid}/state", label=f"{sid} state (0 G, 1 Y, 2 R)", unit="-")
+        self.rec.declare_series(
+            f"signals/{sid}/red_m", label=f"{sid} red", unit="m", color=RED_COLOR, points=True, marker_size=2.0
+        )
+
+    def step(
+        self,
+        t_s: float,
+        step: int,
+        *,
+        plant: Any = None,
+        obs: Any = None,
+        command: Any = None,
+        d_safe_m: float | None = None,
+        signal_states: Mapping[str, str] | Iterable[Any] | None = None,
+        extra: Mapping[str, float | None] | None = None,
+    ) -> None:
+        """Log one control step at simulated time ``t_s`` [s], step index ``step``.
+
+        Args:
+            plant: ``PlantState`` after the step (ego position/speed/SoC/fuel/torques/gear).
+            obs: the ``Observation`` the controller saw (lead gap/speed/position, signals).
+            command: the controller's ``Command`` (target speed, solve_ms, fallback, plan).
+                ``command.plan`` (dict, optional): ``time_s`` (horizon time from ``t_s``, s),
+                ``position_m`` (route position, m), ``speed_mps``, ``soc``; the lead
+                prediction ``lead_speed_mps`` with ``lead_time_s`` (horizon time; default
+                0.1 s steps from 0.1) and ``lead_position_m`` (default: integrated from the
+                lead's current position); ``cost_to_go`` (2-D array, logged with ``log_dp``).
+            d_safe_m: the safe-gap bound at this step [m] (None: not logged).
+            signal_states: every signal's state now, ``{id: "G"|"Y"|"R"}`` or objects with
+                ``id, position_m, state``; default: the signals in ``obs.signals``. Pass all
+                signals for complete red bars in the time-space view.
+            extra: more scalars ``{entity: value}`` (units from name suffixes).
+        """
+        if not self._started:
+            raise RuntimeError("SimLogger.start(settings) must be called before step()")
+        rec = self.rec
+        t = float(t_s)
+        rec.set_time(t, int(step))
+        vals: dict[str, float | None] = {}
+        if plant is not None:
+            for entity, attr in _PLANT_FIELDS:
+                vals[entity] = _num(_get(plant, attr))
+        elif obs is not None:
+            vals["ego/position_m"] = _num(_get(obs, "position_m"))
+            vals["ego/speed_mps"] = _num(_get(obs, "speed_mps"))
+            vals["ego/soc"] = _num(_get(obs, "soc"))
+        lead = _get(obs, "lead")
+        lead_pos = lead_speed = None
+        if lead is not None:
+            lead_pos = _num(_get(lead, "position_m"))
+            lead_speed = _num(_get(lead, "speed_mps"))
+            vals["lead/speed_mps"] = lead_speed
+            vals["lead/position_m"] = lead_pos
+            vals["gap/gap_m"] = _num(_get(lead, "gap_m"))
+        vals["gap/d_safe_m"] = _num(d_safe_m)
+        if command is not None:
+            vals["ego/target_speed_mps"] = _num(_get(command, "target_speed_mps"))
+            vals["solver/solve_ms"] = _num(_get(command, "solve_ms"))
+            if _get(command, "fallback", False):
+                rec.event(f"fallback at t={t:.1f} s (step {step})", level="WARN")
+        for sid, pos, state in self._signal_items(obs, signal_states):
+            code = STATE_CODE.get(str(state)[:1])
+            vals[f"signals/{sid}/state"] = code
+            if code == 2.0 and pos is not None:
+                vals[f"signals/{sid}/red_m"] = pos
+        if extra:
+            vals.update(extra)
+        rec.scalars(vals)
+
+        plan = _get(command, "plan")
+        if plan is not None and self._steps % self.plan_every == 0:
+            self._log_plan(t, plan, lead_pos, lead_speed)
+        if self.log_dp and plan is not None and self._steps % self.dp_every == 0:
+            ctg = _get(plan, "cost_to_go")
+            if ctg is not None:
+                self._log_dp(np.asarray(ctg, dtype=np.float32))
+        self._steps += 1
+
+    def _signal_items(self, obs: Any, states: Any) -> list[tuple[str, float | None, str]]:
+        out = []
+        if states is None:
+            states = _get(obs, "signals") or ()
+        if isinstance(states, Mapping):
+            for sid, st in states.items():
+                out.append((str(sid), self._signals.get(str(sid)), st))
+            return out
+        for s in states:
+            sid = str(_get(s, "id"))
+            pos = _num(_get(s, "position_m"))
+            if pos is not None:
+                self._declare_signal(sid, pos)
+            out.append((sid, self._signals.get(sid, pos), _get(s, "state")))
+        return out
+
+    def _log_plan(self, t: float, plan: Any, lead_pos: float | None, lead_speed: float | None) -> None:
+        tau = _get(plan, "time_s")
+        speed_strips, pos_strips = [], []
+        if tau is not None:
+            tt = t + np.asarray(tau, dtype=np.float64)
+            for key, strips in (("speed_mps", speed_strips), ("position_m", pos_strips)):
+                arr = _get(plan, key)
+                if arr is not None and len(arr) == len(tt):
+                    strips.append(np.c_[tt, -np.asarray(arr, dtype=np.float64)])
+        lv = _get(plan, "lead_speed_mps")
+        if lv is not None and len(lv):
+            lv = np.asarray(lv, dtype=np.float64)
+            lt = _get(plan, "lead_time_s")
+            lt = np.arange(1, len(lv) + 1) * 0.1 if lt is None else np.asarray(lt, dtype=np.float64)
+            lp = _get(plan, "lead_position_m")
+            if lp is None and lead_pos is not None:
+                # trapezoidal integration from the lead's current position and speed
+                v0 = lead_speed if lead_speed is not None else lv[0]
+                vv = np.concatenate([[v0], lv])
+                dt = np.diff(np.concatenate([[0.0], lt]))
+                lp = lead_pos + np.cumsum(0.5 * (vv[1:] + vv[:-1]) * dt)
+            lead_speed_strip = np.c_[t + lt, -lv]
+            # keep strip order (ego, lead) for the static colors; an absent ego plan -> empty strip
+            speed_strips = (speed_strips or [np.zeros((0, 2))]) + [lead_speed_strip]
+            if lp is not None:
+                pos_strips = (pos_strips or [np.zeros((0, 2))]) + [np.c_[t + lt, -np.asarray(lp, dtype=np.float64)]]
+        if speed_strips:
+            self.rec.line_strip("plan/speed", speed_strips)
+        if pos_strips:
+            self.rec.line_strip("plan/position", pos_strips)
+
+    def _log_dp(self, ctg: np.ndarray) -> None:
+        if ctg.ndim > 2:
+            ctg = ctg.reshape(ctg.shape[0], -1)
+        strides = [max(1, -(-n // self.dp_max_cells)) for n in ctg.shape]
+        small = ctg[tuple(slice(None, None, s) for s in strides)]
+        small = np.where(np.isfinite(small), small, np.nan)
+        self.rec.tensor("dp/cost_to_go", small, names=["stage", "state"][: small.ndim])
+
+    def event(self, text: str, level: str = "INFO") -> None:
+        """A text event (violation, fallback, replan) at the current time."""
+        self.rec.event(text, level=level)
+
+    def finish(self, summary: Mapping[str, Any]) -> None:
+        """Store the run's summary (static ``run/summary``) and close the recording."""
+        self.rec.static_json("run/summary", dict(summary))
+        self.rec.close()
+
+    def close(self) -> None:
+        """Close the recording without a summary (a run that stopped early)."""
+        self.rec.close()
+
+    def __enter__(self) -> SimLogger:
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc is not None and not self.rec.closed:
+            self.rec.event(f"run aborted: {exc_type.__name__}: {exc}", level="ERROR")
+        self.rec.close()
