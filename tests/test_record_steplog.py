@@ -1,0 +1,87 @@
+"""SimLogger: per-step values, red bars, plans, events and the summary land in the recording."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace as NS
+
+import numpy as np
+import pytest
+from rerun.chunk import RrdReader
+
+from ecotai.record import SimLogger, read_recording
+
+
+def _run(path, n=120, log_dp=False):
+    signals = [NS(id="s1", position_m=250.0, cycle_s=40.0, green_s=20.0, yellow_s=3.0, red_s=17.0, offset_s=0.0),
+               {"id": "s2", "position_m": 600.0}]
+    summary = {"fuel_g": 0.0, "travel_time_s": 0.0, "min_gap_m": 1e9, "controller": "mpc",
+               "fallbacks": 0, "soc_end": None}
+    with SimLogger(path, log_dp=log_dp, dp_every=5) as log:
+        log.start({"controller": "mpc", "predictor": "gru", "departure": 2}, signals=signals)
+        x = fuel = 0.0
+        for k in range(n):
+            t = 0.5 * k
+            v = 10.0 + np.sin(0.1 * k)
+            x += 0.5 * v
+            fuel += 0.4
+            plant = NS(position_m=x, speed_mps=v, accel_mps2=0.2, soc=0.6 - 1e-4 * k, fuel_g=fuel,
+                       fuel_rate_gps=0.8, engine_speed_rpm=1600.0, engine_torque_nm=60.0,
+                       bsg_torque_nm=-4.0, gear=3, engine_on=True, brake_force_n=0.0)
+            gap = 25.0 - 0.05 * k
+            obs = NS(lead=NS(gap_m=gap, speed_mps=v + 0.5, accel_mps2=0.0, position_m=x + gap), signals=())
+            tau = np.arange(0.0, 10.0, 0.5)
+            cmd = {"target_speed_mps": v, "solve_ms": 20.0 + k % 3, "fallback": k == 7,
+                   "plan": {"time_s": tau, "speed_mps": np.full(tau.size, v), "position_m": x + v * tau,
+                            "lead_speed_mps": np.full(50, v + 0.5), "cost_to_go": np.arange(200 * 90.0).reshape(200, 90)}}
+            states = {"s1": "R" if 10 <= t < 27 else "G", "s2": "Y" if k == 3 else "G"}
+            log.step(t, k, plant=plant, obs=obs, command=cmd, d_safe_m=12.0, signal_states=states)
+            summary.update(fuel_g=fuel, travel_time_s=t, min_gap_m=min(summary["min_gap_m"], gap))
+        log.event("red-light violation at s2", "ERROR")
+        summary["fallbacks"] = 1
+        log.finish(summary)
+    return summary
+
+
+def test_step_series_and_summary(tmp_path):
+    path = tmp_path / "sim.rrd"
+    summary = _run(path)
+    data = read_recording(path)
+    assert data.summary == summary  # exact, floats included
+    assert data.settings == {"controller": "mpc", "predictor": "gru", "departure": 2}
+    for entity in ("ego/speed_mps", "ego/soc", "ego/fuel_g", "ego/fuel_rate_gps", "ego/engine_torque_nm",
+                   "ego/bsg_torque_nm", "ego/gear", "ego/position_m", "lead/speed_mps", "lead/position_m",
+                   "gap/gap_m", "gap/d_safe_m", "solver/solve_ms", "ego/target_speed_mps", "signals/s1/state"):
+        assert len(data.get(entity)) == 120, entity
+    np.testing.assert_allclose(data.get("gap/gap_m").values, 25.0 - 0.05 * np.arange(120))
+    assert data.get("ego/bsg_torque_nm").unit == "N m"
+    red = data.get("signals/s1/red_m")
+    np.testing.assert_allclose(red.time_s, 0.5 * np.arange(20, 54))  # 10 <= t < 27
+    assert np.all(red.values == 250.0)
+    assert data.get("signals/s2/red_m") is None
+    assert data.get("signals/s2/state").values[3] == 1.0
+    assert [e.level for e in data.events] == ["WARN", "ERROR"]
+    assert "fallback" in data.events[0].text and data.events[0].time_s == 3.5
+    assert data.static["run/signals"][0] == {"id": "s1", "position_m": 250.0, "cycle_s": 40.0,
+                                             "green_s": 20.0, "yellow_s": 3.0, "red_s": 17.0, "offset_s": 0.0}
+
+
+def test_plan_strips_anchored_at_current_time_and_dp(tmp_path):
+    path = tmp_path / "plan.rrd"
+    _run(path, n=12, log_dp=True)
+    chunks = RrdReader(path).stream().to_chunks()
+    rows = [r for c in chunks if c.entity_path == "/plan/position" and not c.is_static
+            for r in c.to_record_batch().column("LineStrips2D:strips").to_pylist()]
+    assert len(rows) == 12
+    ego, lead = rows[-1]
+    # step 11: t = 5.5 s; strips in (time, -position)
+    assert ego[0][0] == pytest.approx(5.5) and lead[0][0] == pytest.approx(5.6)
+    assert lead[0][1] < ego[0][1]  # lead ahead (negated)
+    dp = [c for c in chunks if c.entity_path == "/dp/cost_to_go"]
+    assert sum(c.num_rows for c in dp) == 3  # steps 0, 5, 10
+
+
+def test_step_before_start_is_an_error(tmp_path):
+    log = SimLogger(tmp_path / "a.rrd")
+    with pytest.raises(RuntimeError, match="start"):
+        log.step(0.0, 0)
+    log.close()
