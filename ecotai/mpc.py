@@ -1,0 +1,465 @@
+"""Receding-horizon (v, SoC, t) DP: the short-term problem solved every control period.
+
+At every control period (default 1 s) the MPC builds the short-term problem
+over the next N_H spatial stages of the long-term route grid — green windows
+of the signals in V2I range, stop signs not yet served, the gap constraint to
+the predicted lead position, speed limits, J_LT at the horizon's end as the
+terminal cost — sweeps it with the kernels and reads the plan.
+
+Default sizes and why (2-core CPU shared with other work, real time = the
+solve well inside the 1 s control period):
+
+- N_H = 24 stages of Δd ≈ 10 m: ~240 m ahead, more than the distance a
+  comfortable stop from the top speed needs (20 m/s at 2 m/s² → 100 m) and
+  long enough to glide towards a red that turns green; beyond it the
+  long-term value J_LT carries the rest of the route.
+- t grid: 0.5 s steps over 64 s (129 points): one red phase plus the travel
+  time of the horizon fits, so a wait at a red is always representable.
+- v grid 0.5 m/s from 0 to the top speed limit (~41 points), SoC 11 points,
+  5 BSG levels, ~25 velocity offsets: ~1.4 M states × 125 controls per
+  solve, most controls cut by the comfort bounds; measured in
+  ``benchmarks``/``ecotai simulate --json`` (mpc_solve_ms_median, _p95).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ecotai.config import param
+from ecotai.errors import EcotaiError
+from ecotai.kernels.problems import POLICY_WAIT, ShortTermProblem
+from ecotai.longterm import LongTermPlan
+from ecotai.problem import ProblemSettings, StageModel, StandstillModel, stage_tables
+from ecotai.safety import GapParams
+
+
+@dataclass(frozen=True)
+class MpcSettings:
+    """Short-term horizon, grids and margins."""
+
+    horizon_stages: int = param(24, "-", low=2, high=500)
+    """N_H: spatial stages of the short-term problem [-]."""
+    dt_grid_s: float = param(1.0, "s", low=0.05, high=5.0)
+    """Time-grid step, also the waiting step at v = 0 [s]."""
+    horizon_time_s: float = param(100.0, "s", low=5.0, high=600.0)
+    """Span of the time grid; arrival later is infeasible [s]."""
+    control_period_s: float = param(1.0, "s", low=0.1, high=10.0)
+    """Re-solve period [s]."""
+    min_first_stage_m: float = param(4.0, "m", low=0.5, high=20.0)
+    """A first stage shorter than this is merged into the next boundary [m]."""
+    first_stage_slack: float = param(1.3, "-", low=1.0, high=3.0)
+    """Comfort bounds of the first stage are widened by this factor (off-grid start speed) [-]."""
+    green_start_margin_s: float = param(0.5, "s", low=0.0, high=10.0)
+    """Crossing no earlier than this after a green starts [s]."""
+    green_end_margin_s: float = param(1.5, "s", low=0.0, high=10.0)
+    """Crossing no later than this before a green ends [s]."""
+    stopped_mps: float = param(0.3, "m/s", low=0.0, high=2.0)
+    """Below this speed the ego counts as standing [m/s]."""
+    radar_range_m: float = param(250.0, "m", low=10.0, high=1000.0)
+    """Radar range [m]; the gap's upper bound when ``keep_lead_in_range``."""
+    keep_lead_in_range: bool = param(False)
+    """Bound the planned gap by the radar range (off: a plan may stop at a red while the
+    predicted lead drives on out of range)."""
+    backend: str = param("cpu", choices=("auto", "cpu", "cuda", "vulkan", "metal", "numpy"))
+    """Kernel backend ("numpy" = the NumPy reference sweep)."""
+    precision: str = param("f32", choices=("f32", "f64"))
+    """Kernel float precision."""
+
+
+@dataclass(frozen=True)
+class SignalInfo:
+    """A signal as the MPC sees it: stop-line position and absolute green windows."""
+
+    position_m: float
+    green_windows: tuple[tuple[float, float], ...]
+
+
+@dataclass(frozen=True)
+class LeadForecast:
+    """The lead car now and its predicted speed at now + dt, now + 2 dt, ..."""
+
+    position_m: float
+    """Rear-bumper route position now (ego position + measured gap) [m]."""
+    speed_mps: float
+    pred_speed_mps: np.ndarray
+    pred_dt_s: float = 0.1
+
+
+@dataclass
+class MpcPlan:
+    """One solve: the planned trajectory per horizon boundary and its first command."""
+
+    feasible: bool
+    position_m: np.ndarray
+    time_s: np.ndarray
+    """Absolute arrival time at each boundary [s]."""
+    depart_s: np.ndarray
+    """Absolute departure time from each boundary (after any wait at v = 0) [s]."""
+    speed_mps: np.ndarray
+    soc: np.ndarray
+    bsg_torque_nm: np.ndarray
+    """BSG torque of the stage leaving each boundary [N m] (last entry repeats)."""
+    solve_ms: float
+    build_ms: float
+    cost: float
+    waits: int = 0
+    lead_time_s: np.ndarray | None = None
+    lead_position_m: np.ndarray | None = None
+
+    def speed_at(self, t_abs_s: float) -> float:
+        """Planned speed at absolute time t (linear in time within a stage: constant accel)."""
+        tk = np.column_stack([self.time_s, self.depart_s]).reshape(-1)
+        vk = np.repeat(self.speed_mps, 2)
+        return float(np.interp(t_abs_s, tk, vk))
+
+    def bsg_at(self, t_abs_s: float) -> float:
+        """BSG torque of the stage being driven at absolute time t [N m]."""
+        k = int(np.searchsorted(self.depart_s, t_abs_s, side="right") - 1)
+        return float(self.bsg_torque_nm[min(max(k, 0), len(self.bsg_torque_nm) - 1)])
+
+
+class ShortTermMpc:
+    """Builds and solves the short-term problem on the long-term route grid."""
+
+    def __init__(self, plan: LongTermPlan, model: StageModel, standstill: StandstillModel,
+                 settings: ProblemSettings, mpc: MpcSettings, gap: GapParams):
+        self.lt = plan
+        self.model = model
+        self.settings = settings
+        self.mpc = mpc
+        self.gap = gap
+        g = plan.grids
+        self.t_grid = np.arange(int(round(mpc.horizon_time_s / mpc.dt_grid_s)) + 1) * mpc.dt_grid_s
+        fuel_w, dsoc_w = standstill(mpc.dt_grid_s)
+        self.wait_cost = settings.gamma * fuel_w + (1 - settings.gamma) * mpc.dt_grid_s
+        self.wait_dsoc = dsoc_w
+        self._first_cache: dict = {}
+        self.nu = len(g.bsg_levels_nm)
+        first_settings = dict(settings.__dict__)
+        first_settings["accel_max_mps2"] = settings.accel_max_mps2 * mpc.first_stage_slack
+        first_settings["decel_max_mps2"] = settings.decel_max_mps2 * mpc.first_stage_slack
+        self._first_settings = ProblemSettings(**first_settings)
+
+    # ----------------------------------------------------------------- building
+    def _first_stage_row(self, length_m: float, grade: float, v0: float):
+        """Stage-table row of the first stage from the actual (off-grid) speed v0."""
+        key = (round(length_m, 1), round(grade, 6), round(v0, 2))
+        hit = self._first_cache.get(key)
+        if hit is not None:
+            return hit
+        g = self.lt.grids
+        v = g.v_grid
+        j = np.arange(g.no) + 0  # offsets relative to i0 are applied by the caller
+        del j
+        # evaluate from v0 to every grid speed, reuse stage_tables' rules via a one-row grid trick
+        v1 = v[None, :, None]
+        dd = np.full((1, 1, 1), key[0])
+        gr = np.full((1, 1, 1), grade)
+        u = g.bsg_levels_nm[None, None, :]
+        v0a = np.full((1, 1, 1), max(v0, 0.0))
+        fs = self._first_settings
+        accel = (v1**2 - v0a**2) / (2 * dd)
+        shape = np.broadcast_shapes(v1.shape, u.shape)
+        v1e = np.where((v0a < 1e-6) & (v1 == 0), 0.1, v1)
+        fuel, dt, dsoc, feas = self.model(np.broadcast_to(v0a, shape), np.broadcast_to(v1e, shape),
+                                          np.broadcast_to(dd, shape), np.broadcast_to(gr, shape),
+                                          np.broadcast_to(u, shape))
+        ok = (np.asarray(feas, bool) & (accel <= fs.accel_max_mps2 + 1e-9)
+              & (accel >= -fs.decel_max_mps2 - 1e-9) & ~((v0a < 1e-6) & (v1 == 0)))
+        ok &= np.isfinite(fuel) & np.isfinite(dsoc)
+        gm = self.settings.gamma
+        cost = np.where(ok, gm * np.asarray(fuel) + (1 - gm) * np.asarray(dt), np.inf)[0]
+        dsoc = np.where(ok, dsoc, 0.0)[0]
+        dt_kin = 2 * key[0] / np.maximum(v0a[0, 0, 0] + v, 1e-12)
+        dt_kin = np.where((v0a[0, 0, 0] < 1e-6) & (v == 0), np.inf, dt_kin)
+        out = (cost, dsoc, dt_kin, np.where(ok, fuel, np.inf)[0])  # [nv_next, nu], .., [nv_next]
+        if len(self._first_cache) > 4096:
+            self._first_cache.clear()
+        self._first_cache[key] = out
+        return out
+
+    def build(self, now_s: float, x_m: float, v_mps: float, soc: float,
+              signals: list[SignalInfo], lead: LeadForecast | None,
+              served_stops: tuple[int, ...]) -> tuple[ShortTermProblem, dict] | None:
+        """The short-term problem at (x, v, soc, now); None when the route end is reached.
+
+        Returns (problem, meta) with meta = {k_global, t_offset_s, i0, soc0, ...}.
+        """
+        lt, g, ms = self.lt, self.lt.grids, self.mpc
+        rg = lt.route_grid
+        pos = rg.boundary_position_m
+        Ng = len(pos) - 1
+        k1 = int(np.searchsorted(pos, x_m + 1e-6, side="left"))
+        if k1 > Ng:
+            return None
+        nv = len(g.v_grid)
+        standing = v_mps < ms.stopped_mps
+        # snap to the boundary ahead when it is too close for a first stage
+        if pos[k1] - x_m < ms.min_first_stage_m:
+            t_off = 0.0 if standing else (pos[k1] - x_m) / max(v_mps, 0.1)
+            if k1 == Ng:
+                return None
+            starts_at_boundary, k_first = True, k1
+        else:
+            t_off, starts_at_boundary, k_first = 0.0, False, k1
+        v0 = 0.0 if standing else v_mps
+        i0 = int(np.clip(round(v0 / g.dv), 0, nv - 1))
+        kN = min(k_first + ms.horizon_stages - (0 if starts_at_boundary else 1), Ng)
+        gk = np.arange(k_first, kN + 1)  # global boundaries in the horizon (after the first)
+        if starts_at_boundary:
+            bpos = pos[gk]
+            first_len = pos[k_first + 1] - pos[k_first]
+            first_grade = rg.stage_grade[k_first]
+            rest_prof = rg.stage_profile[k_first + 1:kN]
+            glob = gk
+        else:
+            bpos = np.concatenate([[x_m], pos[gk]])
+            first_len = pos[k1] - x_m
+            first_grade = rg.stage_grade[k1 - 1]
+            rest_prof = rg.stage_profile[k1:kN]
+            glob = np.concatenate([[-1], gk])
+        N = len(bpos) - 1
+        cost_row, dsoc_row, dt_row, fuel_row = self._first_stage_row(first_len, first_grade, v0)
+        # the first stage is an extra profile P0 whose row i0 holds the moves from v0
+        t = lt.tables
+        P0 = t.stage_cost.shape[0]
+        no, nu = g.no, self.nu
+        j = i0 + g.offset_min + np.arange(no)
+        jin = (j >= 0) & (j < nv)
+        jc = np.clip(j, 0, nv - 1)
+        c0 = np.full((1, nv, no, nu), np.inf)
+        d0 = np.zeros((1, nv, no, nu))
+        dt0 = np.full((1, nv, no), np.inf)
+        c0[0, i0] = np.where(jin[:, None], cost_row[jc], np.inf)
+        d0[0, i0] = np.where(jin[:, None], dsoc_row[jc], 0.0)
+        dt0[0, i0] = np.where(jin, dt_row[jc], np.inf)
+        stage_cost = np.concatenate([t.stage_cost, c0])
+        stage_dsoc = np.concatenate([t.stage_dsoc, d0])
+        stage_dt = np.concatenate([t.stage_dt, dt0])
+        profile = np.concatenate([[P0], rest_prof]).astype(np.int32)
+        vmax_all = rg.v_max_index(g, served=served_stops)
+        vmax = np.array([vmax_all[k] if k >= 0 else nv - 1 for k in glob], dtype=np.int32)
+        vmax[0] = max(vmax[0], i0)
+        # signal windows (horizon time = absolute time - (now + t_off))
+        t0_abs = now_s + t_off
+        wins: dict[int, list[tuple[float, float]]] = {}
+        for sig in signals:
+            kb = _boundary_of(rg, sig.position_m - self.settings.stop_setback_m)
+            if kb is None:
+                continue
+            loc = np.nonzero(glob == kb)[0]
+            if len(loc) == 0 or loc[0] >= N:
+                continue
+            ws = []
+            for a, b in sig.green_windows:
+                a_rel = a - t0_abs + ms.green_start_margin_s
+                b_rel = b - t0_abs - ms.green_end_margin_s
+                if a - t0_abs <= 0:
+                    a_rel = -math.inf  # green now: no start margin needed
+                if b_rel >= max(a_rel, 0.0) and b_rel >= 0:
+                    ws.append((a_rel, b_rel))
+            wins[int(loc[0])] = ws
+        W = max([1] + [max(1, len(w)) for w in wins.values()])
+        wst = np.full((N + 1, W), -1.0)
+        wen = np.full((N + 1, W), -1.0)
+        for k in range(N + 1):
+            if k in wins:
+                for n, (a, b) in enumerate(wins[k]):
+                    wst[k, n], wen[k, n] = a, b
+            else:
+                wst[k, 0], wen[k, 0] = -math.inf, math.inf
+        # lead arrays from now (lead_t0_s = -t_off in horizon time)
+        lead_kw: dict = {"has_lead": False}
+        lt_abs = lp = None
+        if lead is not None:
+            span = t_off + self.t_grid[-1]
+            n = int(math.ceil(span / lead.pred_dt_s)) + 1
+            pred = np.clip(np.asarray(lead.pred_speed_mps, float), 0.0, None)
+            if pred.size == 0 or not np.all(np.isfinite(pred)):
+                pred = np.array([max(lead.speed_mps, 0.0)])
+            vs = np.empty(n)
+            vs[0] = max(lead.speed_mps, 0.0)
+            m = min(n - 1, pred.size)
+            vs[1:m + 1] = pred[:m]
+            vs[m + 1:] = pred[-1]
+            lp = lead.position_m + np.concatenate(
+                [[0.0], np.cumsum(0.5 * (vs[1:] + vs[:-1]) * lead.pred_dt_s)])
+            lt_abs = now_s + lead.pred_dt_s * np.arange(n)
+            lead_kw = dict(has_lead=True, lead_t0_s=-t_off, lead_dt_s=lead.pred_dt_s,
+                           lead_position_m=lp, lead_speed_mps=vs, d0_m=self.gap.d0_m,
+                           t_gap_s=self.gap.time_gap_s, a_max_mps2=self.gap.accel_mps2,
+                           b_max_mps2=self.gap.decel_mps2,
+                           gap_max_m=ms.radar_range_m if ms.keep_lead_in_range else math.inf)
+        soc0 = float(np.clip(soc, g.soc_grid[0], g.soc_grid[-1]))
+        prob = ShortTermProblem(
+            v_grid=g.v_grid, soc_grid=g.soc_grid, t_grid=self.t_grid, offset_min=int(g.offset_min),
+            stage_cost=stage_cost, stage_dsoc=stage_dsoc, stage_dt=stage_dt, stage_profile=profile,
+            v_max_index=vmax, terminal_cost=lt.terminal_cost(int(glob[-1])),
+            boundary_position_m=bpos, window_start=wst, window_end=wen,
+            wait_cost=self.wait_cost, wait_dsoc=self.wait_dsoc, **lead_kw)
+        meta = dict(k_global=glob, t_offset_s=t_off, t0_abs=t0_abs, i0=i0, soc0=soc0,
+                    fuel_row=fuel_row, lead_time_s=lt_abs, lead_position_m=lp)
+        return prob, meta
+
+
+    # ----------------------------------------------------------------- solving
+    def solve_problem(self, prob: ShortTermProblem):
+        """Backward sweep with the configured backend: (J, backend name)."""
+        if self.mpc.backend == "numpy":
+            from ecotai.kernels.reference import solve_shortterm as ref
+
+            sol = ref(prob, dtype=np.float64 if self.mpc.precision == "f64" else np.float32)
+        else:
+            from ecotai.kernels import solve_shortterm
+            from ecotai.kernels.backend import init_backend
+
+            init_backend(self.mpc.backend, precision=self.mpc.precision)
+            sol = solve_shortterm(prob)
+        return np.asarray(sol.J), sol
+
+    def plan(self, now_s: float, x_m: float, v_mps: float, soc: float,
+             signals: list[SignalInfo], lead: LeadForecast | None,
+             served_stops: tuple[int, ...] = ()) -> MpcPlan | None:
+        """Build, solve and roll out; None at the route's end."""
+        t0 = time.perf_counter()
+        built = self.build(now_s, x_m, v_mps, soc, signals, lead, served_stops)
+        if built is None:
+            return None
+        prob, meta = built
+        t1 = time.perf_counter()
+        J, _ = self.solve_problem(prob)
+        t2 = time.perf_counter()
+        out = rollout(prob, J, meta["i0"], meta["soc0"], 0.0, self.lt.grids.bsg_levels_nm)
+        n = len(out["speed_mps"])
+        pos = prob.boundary_position_m[:n]
+        tt = out["time_s"] + meta["t0_abs"]
+        td = out["depart_s"] + meta["t0_abs"]
+        if meta["t_offset_s"] > 0:  # the ego is still short of boundary 0
+            pos = np.concatenate([[x_m], pos])
+            tt = np.concatenate([[now_s], tt])
+            td = np.concatenate([[now_s], td])
+            out["speed_mps"] = np.concatenate([[v_mps], out["speed_mps"]])
+            out["soc"] = np.concatenate([[soc], out["soc"]])
+            out["bsg_nm"] = np.concatenate([[out["bsg_nm"][0]], out["bsg_nm"]])
+        return MpcPlan(feasible=out["feasible"], position_m=pos, time_s=tt, depart_s=td,
+                       speed_mps=out["speed_mps"], soc=out["soc"], bsg_torque_nm=out["bsg_nm"],
+                       solve_ms=(t2 - t1) * 1e3, build_ms=(t1 - t0) * 1e3, cost=out["cost"],
+                       waits=out["waits"], lead_time_s=meta["lead_time_s"],
+                       lead_position_m=meta["lead_position_m"])
+
+
+def _interp_st(Jk: np.ndarray, soc_grid, t_grid, soc, t) -> np.ndarray:
+    """Bilinear J[..., ns, nt] at (soc, t) arrays; +inf outside or next to an infeasible node."""
+    ns, nt = len(soc_grid), len(t_grid)
+    out = []
+    for q, grid, n in ((soc, soc_grid, ns), (t, t_grid, nt)):
+        x = (np.asarray(q, float) - grid[0]) / (grid[1] - grid[0])
+        lo = np.floor(x)
+        w = x - lo
+        up = w > 1 - 1e-6
+        lo = np.where(up, lo + 1, lo)
+        w = np.where(up | (w < 1e-6), 0.0, w)
+        ok = np.isfinite(x) & (lo >= 0) & (lo + (w > 0) <= n - 1)
+        out.append((np.clip(lo, 0, n - 1).astype(int), np.clip(lo + 1, 0, n - 1).astype(int), w, ok))
+    (s1, s2, ws, oks), (t1, t2, wt, okt) = out
+    lead = np.arange(Jk.shape[0]) if Jk.ndim == 3 else None
+
+    def at(a, b):
+        return Jk[lead, a, b] if lead is not None else Jk[a, b]
+
+    def blend(a, b, w):
+        with np.errstate(invalid="ignore"):
+            return np.where(w > 0, (1 - w) * a + w * b, a)
+
+    val = blend(blend(at(s1, t1), at(s1, t2), wt), blend(at(s2, t1), at(s2, t2), wt), ws)
+    val = np.where(np.isnan(val), np.inf, val)
+    return np.where(oks & okt, val, np.inf)
+
+
+def rollout(prob: ShortTermProblem, J: np.ndarray, i0: int, soc0: float, t0: float,
+            bsg_levels_nm: np.ndarray) -> dict:
+    """Forward pass from (i0, soc0, t0) re-minimizing one step against J at the exact state.
+
+    SoC and time stay off-grid (J interpolated as in the sweep); windows are
+    checked at the exact departure time. Returns per boundary ``speed_mps,
+    soc, time_s`` (arrival), ``depart_s`` (after any wait), ``bsg_nm`` of the stage
+    leaving it, and ``feasible``, ``cost``, ``waits``.
+    """
+    v, sg, tg = prob.v_grid, prob.soc_grid, prob.t_grid
+    nv = len(v)
+    _, _, no, nu = prob.stage_cost.shape
+    N = prob.n_stages
+    J = np.where(J >= 1e20, np.inf, np.asarray(J, float))
+    i, soc, t = int(i0), float(soc0), float(t0)
+    rows: list[tuple[float, float, float, float, float]] = []  # v, soc, arrive, depart, bsg
+    cost, waits, feasible = 0.0, 0, bool(np.isfinite(
+        _interp_st(J[0, i], sg, tg, np.array([soc]), np.array([t]))[0]))
+    dtg = tg[1] - tg[0]
+    for k in range(N):
+        p = int(prob.stage_profile[k])
+        t_arr = t
+        while True:
+            move_ok = bool(np.any((t >= prob.window_start[k]) & (t <= prob.window_end[k])))
+            j = i + prob.offset_min + np.arange(no)
+            jok = (j >= 0) & (j <= min(int(prob.v_max_index[k + 1]), nv - 1))
+            jc = np.clip(j, 0, nv - 1)
+            c = prob.stage_cost[p, i]  # [no, nu]
+            s1 = soc + prob.stage_dsoc[p, i]
+            t1 = t + prob.stage_dt[p, i][:, None] * np.ones((1, nu))
+            Jn = J[k + 1][jc[:, None] * np.ones((1, nu), int), :, :]  # [no, nu, ns, nt]
+            val = c + _interp_st(Jn.reshape(no * nu, len(sg), len(tg)), sg, tg,
+                                 s1.reshape(-1), t1.reshape(-1)).reshape(no, nu)
+            val = np.where(jok[:, None] & np.isfinite(c) & move_ok, val, np.inf)
+            best = float(np.min(val))
+            wait = np.inf
+            if i == 0 and np.isfinite(prob.wait_cost) and t + dtg <= tg[-1] + 1e-9:
+                wait = prob.wait_cost + float(_interp_st(J[k, 0], sg, tg, np.array([soc + prob.wait_dsoc]),
+                                                         np.array([t + dtg]))[0])
+            if wait < best and waits < 10 * len(tg):
+                cost += prob.wait_cost
+                soc += prob.wait_dsoc
+                t += dtg
+                waits += 1
+                continue
+            break
+        if not np.isfinite(best):
+            feasible = False
+            # keep a plan shape: hold speed (the caller falls back)
+            rows.append((v[i], soc, t_arr, t, 0.0))
+            break
+        o, u = np.unravel_index(int(np.argmin(val)), val.shape)
+        rows.append((v[i], soc, t_arr, t, float(bsg_levels_nm[u])))
+        cost += float(c[o, u])
+        soc = float(s1[o, u])
+        t = float(t1[o, u])
+        i = int(j[o])
+    if feasible:
+        rows.append((v[i], soc, t, t, rows[-1][4] if rows else 0.0))
+    a = np.array(rows, float).reshape(-1, 5)
+    return dict(speed_mps=a[:, 0], soc=a[:, 1], time_s=a[:, 2], depart_s=a[:, 3], bsg_nm=a[:, 4],
+                feasible=feasible, cost=cost, waits=waits)
+
+
+def _boundary_of(rg, x_m: float) -> int | None:
+    """Global boundary index of an event position (exact insert), None if not on the grid."""
+    pos = rg.boundary_position_m
+    k = int(np.argmin(np.abs(pos - x_m)))
+    return k if abs(pos[k] - x_m) < 0.5 else None
+
+
+def validate_mpc(settings: MpcSettings) -> None:
+    """Cross-checks of the MPC settings."""
+    if settings.horizon_time_s < 4 * settings.dt_grid_s:
+        raise EcotaiError("mpc.horizon_time_s must span at least 4 time steps")
+
+
+def now_ms() -> float:
+    return time.perf_counter() * 1e3
+
+
+__all__ = ["MpcSettings", "ShortTermMpc", "SignalInfo", "LeadForecast", "MpcPlan", "POLICY_WAIT",
+           "stage_tables"]

@@ -1,0 +1,384 @@
+"""Problem builder: vehicle + route + signal timing + lead prediction -> kernel arrays.
+
+The DP kernels (``ecotai.kernels``) know nothing of cars. This module turns
+plain data — a stage model of the powertrain (``quasi_static``/``standstill``
+of ``ecotai.vehicle``), the route (length, speed-limit/grade segments, stop
+signs, signal positions), green windows and a lead-car prediction — into the
+arrays of the *kernel array contract* (docs/INTERFACES.md):
+
+- grids ``v_grid`` [m/s] (uniform from 0), ``soc_grid`` [-] (uniform), BSG
+  torque levels [N m] spanning the BSG's generating..motoring limits;
+- profile-indexed ``stage_cost[P, nv, no, nu] = γ·fuel_g + (1−γ)·dt_s``
+  (+inf = infeasible: torque limits, comfort acceleration bounds, 0→0 moves),
+  ``stage_dsoc[P, nv, no, nu]``, ``stage_dt[P, nv, no]`` [s];
+- ``stage_profile[N]``, ``v_max_index[N+1]`` (speed limits, 0 at stop lines);
+- short-term extras (signal windows, waiting, lead arrays, terminal cost) are
+  assembled in :mod:`ecotai.mpc` from the pieces here.
+
+Spatial boundaries of the whole route (``RouteGrid``) are a uniform Δd grid
+with the exact positions of stop lines, signals and segment changes inserted,
+so that a stop line is always a boundary and no stage straddles a grade or
+speed-limit change. The short-term horizon reuses these boundaries, so its
+last boundary coincides with a long-term boundary and J_LT needs no spatial
+interpolation.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ecotai.config import param
+from ecotai.errors import ConfigError, EcotaiError
+
+#: (v0 [m/s], v1 [m/s], dd [m], grade [-], bsg_torque [N m]) arrays ->
+#: (fuel_g, dt_s, dsoc, feasible) arrays of the broadcast shape.
+StageModel = Callable[..., tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
+#: duration [s] -> (fuel_g, dsoc) at standstill (engine off, auxiliary load).
+StandstillModel = Callable[[float], tuple[float, float]]
+
+
+@dataclass(frozen=True)
+class ProblemSettings:
+    """Grids, cost weight and comfort bounds of the eco-driving DP."""
+
+    gamma: float = param(0.6, "-", low=0.0, high=1.0)
+    """Weight of fuel against time: stage cost = γ·fuel_g + (1−γ)·dt_s [-]."""
+    dv_mps: float = param(0.5, "m/s", low=0.05, high=5.0)
+    """Velocity grid spacing [m/s]; the grid runs from 0 to the route's top speed limit."""
+    ns: int = param(11, "-", low=2, high=401)
+    """Number of SoC grid points [-]."""
+    soc_halfspan: float = param(0.06, "-", low=0.005, high=0.5)
+    """SoC grid half-width around the trip's start SoC, clipped to the battery window [-]."""
+    nu: int = param(5, "-", low=1, high=41)
+    """Number of BSG torque levels, from the generating to the motoring limit [-]."""
+    dd_m: float = param(10.0, "m", low=1.0, high=100.0)
+    """Nominal stage length Δd [m]."""
+    min_stage_m: float = param(3.0, "m", low=0.1, high=50.0)
+    """Grid points closer than this to an inserted event position are dropped [m]."""
+    accel_max_mps2: float = param(1.5, "m/s^2", low=0.1, high=5.0)
+    """Comfort acceleration bound [m/s^2]."""
+    decel_max_mps2: float = param(2.0, "m/s^2", low=0.1, high=8.0)
+    """Comfort deceleration bound (positive number) [m/s^2]."""
+    speed_margin_mps: float = param(0.0, "m/s", low=0.0, high=5.0)
+    """Planned speeds stay this far below the speed limit [m/s]."""
+    stop_setback_m: float = param(2.0, "m", low=0.0, high=10.0)
+    """Stop-line boundaries sit this far before the painted line (tracking margin) [m]."""
+
+    def validate(self, source: str) -> None:
+        if self.min_stage_m >= self.dd_m:
+            raise ConfigError(source, "min_stage_m", f"{self.min_stage_m} must be below dd_m = {self.dd_m}")
+
+
+@dataclass(frozen=True)
+class RouteData:
+    """The route as plain data (route positions in metres from the start)."""
+
+    length_m: float
+    """Route length [m]."""
+    segments: tuple[tuple[float, float, float, float], ...]
+    """(start_m, end_m, speed_limit_mps, grade) covering [0, length_m]."""
+    stop_signs_m: tuple[float, ...] = ()
+    """Stop-line positions of stop signs [m]."""
+    signals_m: tuple[float, ...] = ()
+    """Stop-line positions of signalized intersections [m]."""
+
+    def speed_limit_at(self, x_m: float) -> float:
+        """Speed limit of the segment containing x_m [m/s]."""
+        for a, b, lim, _ in self.segments:
+            if a <= x_m < b:
+                return lim
+        return self.segments[-1][2]
+
+    def grade_at(self, x_m: float) -> float:
+        """Grade (rise over run) of the segment containing x_m [-]."""
+        for a, b, _, g in self.segments:
+            if a <= x_m < b:
+                return g
+        return self.segments[-1][3]
+
+    def validate(self, source: str = "scenario") -> None:
+        """Reject settings no plan can satisfy (before any simulation starts)."""
+        if not (self.length_m > 0 and math.isfinite(self.length_m)):
+            raise ConfigError(source, "length_m", f"{self.length_m!r} is not a positive length", "> 0")
+        if not self.segments:
+            raise ConfigError(source, "segments", "no segments")
+        for n, (a, b, lim, g) in enumerate(self.segments):
+            if not (lim > 0 and math.isfinite(lim)):
+                raise ConfigError(
+                    source, f"segments[{n}].speed_limit_mps",
+                    f"{lim!r}: a speed limit of 0 leaves no feasible plan", "> 0")
+            if b <= a:
+                raise ConfigError(source, f"segments[{n}]", f"end {b} <= start {a}")
+            if not abs(g) < 0.3:
+                raise ConfigError(source, f"segments[{n}].grade", f"{g!r} is out of range", "-0.3 < grade < 0.3")
+        for name, xs in (("stop_signs", self.stop_signs_m), ("signals", self.signals_m)):
+            for n, x in enumerate(xs):
+                if not 0.0 <= x <= self.length_m:
+                    raise ConfigError(source, f"{name}[{n}].position_m", f"{x} is off the route",
+                                      f"0 <= position_m <= {self.length_m:g}")
+
+
+def route_from_scenario(scenario) -> RouteData:
+    """Plain route data from an ``ecotai.scenario.Scenario``."""
+    segs = []
+    for s in scenario.segments:
+        if isinstance(s, tuple):
+            a, b, lim, g = s
+        else:
+            a, b, lim, g = s.start_m, s.end_m, s.speed_limit_mps, s.grade
+        segs.append((float(a), float(b), float(lim), float(g)))
+    stops = []
+    for s in scenario.stop_signs:
+        stops.append(float(s if isinstance(s, (int, float)) else s.position_m))
+    return RouteData(
+        length_m=float(scenario.length_m),
+        segments=tuple(segs),
+        stop_signs_m=tuple(sorted(stops)),
+        signals_m=tuple(sorted(float(s.position_m) for s in scenario.signals)),
+    )
+
+
+@dataclass(frozen=True)
+class Grids:
+    """State and control grids shared by the long- and short-term problems."""
+
+    v_grid: np.ndarray
+    """Velocity grid, uniform ascending from 0 [m/s]."""
+    soc_grid: np.ndarray
+    """SoC grid, uniform [-]."""
+    bsg_levels_nm: np.ndarray
+    """BSG crankshaft torque of each level u (+ motoring, − generating) [N m]."""
+    offset_min: int
+    """Next-velocity offset of o = 0: j = i + offset_min + o."""
+    no: int
+    """Number of next-velocity offsets."""
+
+    @property
+    def dv(self) -> float:
+        return float(self.v_grid[1] - self.v_grid[0])
+
+
+def make_grids(settings: ProblemSettings, v_top_mps: float, soc_start: float,
+               soc_bounds: tuple[float, float], bsg_limits_nm: tuple[float, float],
+               max_stage_m: float) -> Grids:
+    """Grids for a trip.
+
+    v_top_mps: highest speed any boundary admits [m/s]; soc_start: the trip's
+    start SoC, placed on a grid node (so the charge-sustaining terminal
+    constraint SoC >= start is exact); soc_bounds: battery SoC window;
+    bsg_limits_nm: (generating limit < 0, motoring limit > 0) at the crank;
+    max_stage_m: longest stage, which sets the reachable velocity offsets.
+    """
+    if not v_top_mps > 0:
+        raise EcotaiError(f"top speed {v_top_mps} m/s: no speed can be planned (allowed: > 0)")
+    dv = settings.dv_mps
+    nv = int(math.ceil(v_top_mps / dv - 1e-9)) + 1
+    v_grid = np.arange(nv) * dv
+    lo, hi = soc_bounds
+    if not lo < soc_start < hi:
+        soc_start = min(max(soc_start, lo), hi)
+    ds = 2 * settings.soc_halfspan / (settings.ns - 1)
+    k_lo = min(int(math.floor((soc_start - lo) / ds + 1e-9)), (settings.ns - 1) // 2)
+    soc_grid = soc_start + (np.arange(settings.ns) - k_lo) * ds
+    gen, mot = bsg_limits_nm
+    if settings.nu == 1 or (gen == 0 and mot == 0):
+        levels = np.zeros(1)
+    else:
+        levels = np.linspace(gen, mot, settings.nu)
+        # keep an exact zero-torque level (pure engine) when the span crosses 0
+        k0 = int(np.argmin(np.abs(levels)))
+        levels[k0] = 0.0
+    up = math.sqrt(2 * settings.accel_max_mps2 * max_stage_m)
+    down = math.sqrt(2 * settings.decel_max_mps2 * max_stage_m)
+    off_max = min(int(math.ceil(up / dv)), nv - 1)
+    off_min = -min(int(math.ceil(down / dv)), nv - 1)
+    return Grids(v_grid=v_grid, soc_grid=soc_grid, bsg_levels_nm=levels,
+                 offset_min=off_min, no=off_max - off_min + 1)
+
+
+@dataclass
+class ProfileTables:
+    """Stage tables for a list of (length, grade) profiles."""
+
+    stage_cost: np.ndarray
+    """[P, nv, no, nu] γ·fuel_g + (1−γ)·dt_s, +inf infeasible."""
+    stage_dsoc: np.ndarray
+    """[P, nv, no, nu] SoC change over the stage [-]."""
+    stage_dt: np.ndarray
+    """[P, nv, no] travel time over the stage [s] (+inf for 0→0)."""
+    stage_fuel_g: np.ndarray
+    """[P, nv, no, nu] fuel over the stage [g] (for reporting plans)."""
+
+
+def stage_tables(model: StageModel, grids: Grids, settings: ProblemSettings,
+                 lengths_m: Sequence[float], grades: Sequence[float]) -> ProfileTables:
+    """Evaluate the stage model for every (profile, v, offset, BSG level).
+
+    Infeasible (+inf cost): next velocity off the grid, a 0→0 move, an
+    acceleration outside [−decel_max, accel_max], or what the powertrain
+    model marks infeasible (torque, speed, battery limits).
+    """
+    v = grids.v_grid
+    nv, no = len(v), grids.no
+    dd = np.asarray(lengths_m, float)[:, None, None, None]
+    gr = np.asarray(grades, float)[:, None, None, None]
+    i = np.arange(nv)[:, None]
+    j = i + grids.offset_min + np.arange(no)[None, :]
+    in_grid = (j >= 0) & (j < nv)
+    jc = np.clip(j, 0, nv - 1)
+    v0 = v[i][None, :, :, None] * np.ones((1, 1, no, 1))
+    v1 = v[jc][None, :, :, None]
+    u = grids.bsg_levels_nm[None, None, None, :]
+    accel = (v1**2 - v0**2) / (2 * dd)
+    ok = (in_grid[None, :, :, None]
+          & ~((v0 == 0) & (v1 == 0))
+          & (accel <= settings.accel_max_mps2 + 1e-9)
+          & (accel >= -settings.decel_max_mps2 - 1e-9))
+    # evaluate the model only at moving, finite combinations (0->0 gives dt = inf)
+    v1_eval = np.where((v0 == 0) & (v1 == 0), 0.1, v1)
+    shape = np.broadcast_shapes(dd.shape, v0.shape, v1.shape, u.shape)
+    fuel, dt, dsoc, feas = model(np.broadcast_to(v0, shape), np.broadcast_to(v1_eval, shape),
+                                 np.broadcast_to(dd, shape), np.broadcast_to(gr, shape),
+                                 np.broadcast_to(u, shape))
+    fuel = np.asarray(fuel, float)
+    dt = np.asarray(dt, float)
+    dsoc = np.asarray(dsoc, float)
+    ok = ok & np.asarray(feas, bool) & np.isfinite(fuel) & np.isfinite(dt) & np.isfinite(dsoc)
+    g = settings.gamma
+    cost = np.where(ok, g * fuel + (1 - g) * dt, np.inf)
+    dsoc = np.where(ok, dsoc, 0.0)
+    # travel time does not depend on the BSG level: take it from the first level
+    dt_kin = 2 * dd[..., 0] / np.maximum(v0[..., 0] + v1[..., 0], 1e-12)
+    dt_out = np.where(in_grid[None] & ~((v0[..., 0] == 0) & (v1[..., 0] == 0)),
+                      np.broadcast_to(dt_kin, ok.shape[:3]), np.inf)
+    return ProfileTables(stage_cost=cost, stage_dsoc=dsoc, stage_dt=dt_out,
+                         stage_fuel_g=np.where(ok, fuel, np.inf))
+
+
+@dataclass
+class RouteGrid:
+    """Spatial boundaries of the whole route with per-stage profiles and speed caps."""
+
+    boundary_position_m: np.ndarray
+    """[N+1] boundary positions, 0 .. length [m]."""
+    stage_length_m: np.ndarray
+    """[N] stage lengths [m]."""
+    stage_grade: np.ndarray
+    """[N] grade of each stage [-]."""
+    stage_profile: np.ndarray
+    """[N] int32 profile index of each stage."""
+    profile_length_m: np.ndarray
+    """[P] length of each profile [m]."""
+    profile_grade: np.ndarray
+    """[P] grade of each profile [-]."""
+    speed_cap_mps: np.ndarray
+    """[N+1] highest admissible speed at each boundary [m/s] (0 at stop lines)."""
+    limit_cap_mps: np.ndarray
+    """[N+1] the same from speed limits alone (a stop sign already served) [m/s]."""
+    stop_boundaries: tuple[int, ...] = ()
+    """Boundary indices of stop-sign stop lines."""
+    signal_boundaries: tuple[int, ...] = ()
+    """Boundary indices of signal stop lines (same order as RouteData.signals_m)."""
+    index_of: dict = field(default_factory=dict)
+    """Exact event position [m] -> boundary index."""
+
+    def v_max_index(self, grids: Grids, k_from: int = 0, k_to: int | None = None,
+                    served: tuple[int, ...] = ()) -> np.ndarray:
+        """int32 grid index cap per boundary (k_from..k_to inclusive); stop boundaries in
+        ``served`` (stop signs already stopped at) are capped by the speed limit only."""
+        caps = self.speed_cap_mps.copy()
+        for k in served:
+            caps[k] = self.limit_cap_mps[k]
+        caps = caps[k_from:(None if k_to is None else k_to + 1)]
+        idx = np.floor(caps / grids.dv + 1e-6).astype(np.int32)
+        return np.minimum(idx, len(grids.v_grid) - 1).astype(np.int32)
+
+
+def build_route_grid(route: RouteData, settings: ProblemSettings) -> RouteGrid:
+    """Boundaries: a Δd grid plus exact stop-line, signal and segment-change positions."""
+    route.validate()
+    L = route.length_m
+    back = settings.stop_setback_m
+    stop_at = [max(0.0, x - back) for x in route.stop_signs_m]
+    sig_at = [max(0.0, x - back) for x in route.signals_m]
+    events = {0.0, L}
+    events.update(stop_at)
+    events.update(sig_at)
+    for a, b, _, _ in route.segments:
+        if 0 < a < L:
+            events.add(a)
+        if 0 < b < L:
+            events.add(b)
+    ev = np.array(sorted(events))
+    grid = np.arange(0.0, L, settings.dd_m)
+    keep = [x for x in grid if np.min(np.abs(ev - x)) >= settings.min_stage_m]
+    pos = np.array(sorted(set(keep) | set(ev.tolist())))
+    # two events closer than min_stage_m remain (both are needed exactly)
+    length = np.diff(pos)
+    mid = 0.5 * (pos[:-1] + pos[1:])
+    grade = np.array([route.grade_at(x) for x in mid])
+    keys = [(round(float(a), 3), round(float(g), 6)) for a, g in zip(length, grade, strict=True)]
+    uniq = sorted(set(keys))
+    pidx = {k: n for n, k in enumerate(uniq)}
+    prof = np.array([pidx[k] for k in keys], dtype=np.int32)
+    lim = np.array([route.speed_limit_at(x) for x in mid]) - settings.speed_margin_mps
+    cap = np.empty(len(pos))
+    cap[0] = lim[0]
+    cap[-1] = lim[-1]
+    cap[1:-1] = np.minimum(lim[:-1], lim[1:])
+    limit_cap = cap.copy()
+    index_of = {float(x): int(np.argmin(np.abs(pos - x))) for x in ev}
+    stops = tuple(index_of[float(x)] for x in stop_at)
+    for k in stops:
+        cap[k] = 0.0
+    sig = tuple(index_of[float(x)] for x in sig_at)
+    return RouteGrid(boundary_position_m=pos, stage_length_m=length, stage_grade=grade,
+                     stage_profile=prof, profile_length_m=np.array([k[0] for k in uniq]),
+                     profile_grade=np.array([k[1] for k in uniq]), speed_cap_mps=cap,
+                     limit_cap_mps=limit_cap, stop_boundaries=stops, signal_boundaries=sig,
+                     index_of=index_of)
+
+
+# ---------------------------------------------------------------- vehicle adapters
+
+def vehicle_stage_model(params) -> StageModel:
+    """The stage model of ``ecotai.vehicle``'s ``quasi_static`` for ``params``."""
+    from ecotai.vehicle.quasistatic import quasi_static
+
+    def model(v0, v1, dd, grade, bsg):
+        r = quasi_static(params, v0, v1, dd, grade, bsg)
+        return r.fuel_g, r.dt_s, r.dsoc, r.feasible
+
+    return model
+
+
+def vehicle_standstill_model(params) -> StandstillModel:
+    """Standstill fuel and SoC drain of ``ecotai.vehicle``'s ``standstill`` for ``params``."""
+    from ecotai.vehicle.quasistatic import standstill
+
+    def model(duration_s: float) -> tuple[float, float]:
+        f, d = standstill(params, duration_s)
+        return float(np.asarray(f)), float(np.asarray(d))
+
+    return model
+
+
+def vehicle_bsg_limits_nm(params) -> tuple[float, float]:
+    """(generating < 0, motoring > 0) peak BSG torque at the crankshaft [N m].
+
+    The speed-dependent power limits are left to the powertrain model, which
+    marks the levels beyond them infeasible.
+    """
+    from ecotai.vehicle.bsg import peak_crank_torque_nm
+
+    mot, gen = peak_crank_torque_nm(params.bsg)
+    return (-float(gen), float(mot))
+
+
+def vehicle_soc_bounds(params) -> tuple[float, float]:
+    """Battery SoC window (min, max) [-]."""
+    return float(params.battery.soc_min), float(params.battery.soc_max)
