@@ -18,6 +18,8 @@ from ecotai.errors import EcotaiError
 
 #: command name -> "module:attribute" of a click command or group.
 COMMANDS: dict[str, str] = {
+    "predictor": "ecotai.cli.predictor:predictor",
+    "review": "ecotai.cli.review:review",
 }
 
 
