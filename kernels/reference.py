@@ -1,0 +1,171 @@
+"""NumPy reference sweeps: readable, vectorized over states, +inf for infeasible.
+
+These are the specification the Taichi kernels are tested against and the
+NumPy baseline of the throughput benchmark. Each stage loops over the
+controls (o, u) in Python and evaluates all states of the stage at once.
+Ties go to the first control in (o, u) order; a wait replaces a move only
+when strictly cheaper.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from .problems import (
+    POLICY_INFEASIBLE,
+    POLICY_WAIT,
+    LongTermProblem,
+    LongTermSolution,
+    ShortTermProblem,
+    ShortTermSolution,
+)
+from .tables import index_weights, lead_ok_mask, move_ok_mask
+
+
+def _blend(a: np.ndarray, b: np.ndarray, w) -> np.ndarray:
+    """(1 - w) a + w b, reading only ``a`` where ``w == 0`` (so inf * 0 never occurs)."""
+    with np.errstate(invalid="ignore"):
+        return np.where(w > 0, (1.0 - w) * a + w * b, a)
+
+
+def _terminal(p, dtype) -> np.ndarray:
+    tc = np.asarray(p.terminal_cost, dtype=dtype).copy()
+    tc[int(np.asarray(p.v_max_index)[-1]) + 1:] = np.inf
+    return tc
+
+
+def longterm_stage(p: LongTermProblem, k: int, j_next: np.ndarray, dtype=np.float64):
+    """One backward stage of the long-term sweep: (J[k], policy[k]) from J[k+1] (nv, ns)."""
+    nv, ns = j_next.shape
+    _, _, no, nu = np.shape(p.stage_cost)
+    prof = int(p.stage_profile[k])
+    vmax_k, vmax_k1 = int(p.v_max_index[k]), int(p.v_max_index[k + 1])
+    ds = (p.soc_grid[-1] - p.soc_grid[0]) / (ns - 1)
+    i = np.arange(nv)
+    s = np.arange(ns)
+    best = np.full((nv, ns), np.inf, dtype=dtype)
+    arg = np.full((nv, ns), POLICY_INFEASIBLE, dtype=np.int32)
+    for o in range(no):
+        j = i + int(p.offset_min) + o
+        j_ok = (j >= 0) & (j <= vmax_k1) & (i <= vmax_k)
+        jc = np.clip(j, 0, nv - 1)[:, None]
+        for u in range(nu):
+            c = np.asarray(p.stage_cost[prof, :, o, u], dtype=dtype)
+            dsoc = np.asarray(p.stage_dsoc[prof, :, o, u], dtype=np.float64)
+            lo, lo2, w, _, _ = index_weights(np.where(np.isfinite(c), dsoc / ds, np.nan), ns)
+            s1, s2 = s[None, :] + lo[:, None], s[None, :] + lo2[:, None]
+            ok = j_ok[:, None] & np.isfinite(c)[:, None] & (s1 >= 0) & (s2 <= ns - 1)
+            val = c[:, None] + _blend(j_next[jc, np.clip(s1, 0, ns - 1)],
+                                      j_next[jc, np.clip(s2, 0, ns - 1)], w.astype(dtype)[:, None])
+            val = np.where(ok, val, np.inf)
+            better = val < best
+            best = np.where(better, val, best)
+            arg = np.where(better, o * nu + u, arg)
+    return best, arg
+
+
+def solve_longterm(p: LongTermProblem, dtype=np.float64, stages: int | None = None) -> LongTermSolution:
+    """Backward sweep of the long-term problem (all stages, or the last ``stages`` of them)."""
+    p.validate()
+    n = p.n_stages
+    nv, ns = p.shape
+    t0 = time.perf_counter()
+    J = np.full((n + 1, nv, ns), np.inf, dtype=dtype)
+    pol = np.full((n, nv, ns), POLICY_INFEASIBLE, dtype=np.int32)
+    J[n] = _terminal(p, dtype)
+    k_end = 0 if stages is None else max(0, n - stages)
+    for k in range(n - 1, k_end - 1, -1):
+        J[k], pol[k] = longterm_stage(p, k, J[k + 1], dtype)
+    return LongTermSolution(J=J, policy=pol, backend="numpy", solve_s=time.perf_counter() - t0)
+
+
+def shortterm_move(p: ShortTermProblem, k: int, j_next: np.ndarray, dtype=np.float64):
+    """Best move out of boundary k for every (i, s, t), ignoring windows, lead and waiting."""
+    nv, ns, nt = j_next.shape
+    _, _, no, nu = np.shape(p.stage_cost)
+    prof = int(p.stage_profile[k])
+    vmax_k, vmax_k1 = int(p.v_max_index[k]), int(p.v_max_index[k + 1])
+    ds = (p.soc_grid[-1] - p.soc_grid[0]) / (ns - 1)
+    dtg = (p.t_grid[-1] - p.t_grid[0]) / (nt - 1)
+    i = np.arange(nv)
+    s = np.arange(ns)
+    t = np.arange(nt)
+    best = np.full((nv, ns, nt), np.inf, dtype=dtype)
+    arg = np.full((nv, ns, nt), POLICY_INFEASIBLE, dtype=np.int32)
+    for o in range(no):
+        j = i + int(p.offset_min) + o
+        j_ok = (j >= 0) & (j <= vmax_k1) & (i <= vmax_k)
+        jc = np.clip(j, 0, nv - 1)[:, None, None]
+        dt = np.asarray(p.stage_dt[prof, :, o], dtype=np.float64)
+        tl, tl2, tw, _, _ = index_weights(np.where(np.isfinite(dt), dt / dtg, np.nan), nt)
+        t1, t2 = t[None, :] + tl[:, None], t[None, :] + tl2[:, None]  # (nv, nt)
+        t_ok = (t1 >= 0) & (t2 <= nt - 1) & np.isfinite(dt)[:, None]
+        t1c, t2c = np.clip(t1, 0, nt - 1)[:, None, :], np.clip(t2, 0, nt - 1)[:, None, :]
+        tw = tw.astype(dtype)[:, None, None]
+        for u in range(nu):
+            c = np.asarray(p.stage_cost[prof, :, o, u], dtype=dtype)
+            dsoc = np.asarray(p.stage_dsoc[prof, :, o, u], dtype=np.float64)
+            sl, sl2, sw, _, _ = index_weights(np.where(np.isfinite(c), dsoc / ds, np.nan), ns)
+            s1, s2 = s[None, :] + sl[:, None], s[None, :] + sl2[:, None]  # (nv, ns)
+            s_ok = (s1 >= 0) & (s2 <= ns - 1)
+            s1c, s2c = np.clip(s1, 0, ns - 1)[:, :, None], np.clip(s2, 0, ns - 1)[:, :, None]
+            lo_s = _blend(j_next[jc, s1c, t1c], j_next[jc, s1c, t2c], tw)
+            hi_s = _blend(j_next[jc, s2c, t1c], j_next[jc, s2c, t2c], tw)
+            val = c[:, None, None] + _blend(lo_s, hi_s, sw.astype(dtype)[:, None, None])
+            ok = (j_ok & np.isfinite(c))[:, None, None] & s_ok[:, :, None] & t_ok[:, None, :]
+            val = np.where(ok, val, np.inf)
+            better = val < best
+            best = np.where(better, val, best)
+            arg = np.where(better, o * nu + u, arg)
+    return best, arg
+
+
+def shortterm_stage(p: ShortTermProblem, k: int, j_next: np.ndarray, move_ok: np.ndarray,
+                    lead_ok: np.ndarray, dtype=np.float64):
+    """One backward stage of the short-term sweep: (J[k], policy[k]) from J[k+1].
+
+    ``move_ok``: (nt,) windows of boundary k; ``lead_ok``: (nv, nt) gap constraint at boundary k.
+    """
+    nv, ns, nt = j_next.shape
+    best, arg = shortterm_move(p, k, j_next, dtype)
+    blocked = ~move_ok[None, None, :] | ~lead_ok[:, None, :]
+    best = np.where(blocked, np.inf, best)
+    arg = np.where(blocked, POLICY_INFEASIBLE, arg)
+    # Waiting at v = 0: one time step, recursion backward in t within the boundary.
+    wc = float(p.wait_cost)
+    if np.isfinite(wc) and int(p.v_max_index[k]) >= 0:
+        ds = (p.soc_grid[-1] - p.soc_grid[0]) / (ns - 1)
+        lo, lo2, w, _, _ = index_weights(np.array([float(p.wait_dsoc) / ds]), ns)
+        s = np.arange(ns)
+        s1, s2 = s + lo[0], s + lo2[0]
+        s_ok = (s1 >= 0) & (s2 <= ns - 1)
+        s1c, s2c = np.clip(s1, 0, ns - 1), np.clip(s2, 0, ns - 1)
+        for ti in range(nt - 2, -1, -1):
+            if not lead_ok[0, ti]:
+                continue
+            nxt = best[0, :, ti + 1]
+            cand = wc + _blend(nxt[s1c], nxt[s2c], np.asarray(w[0], dtype=dtype))
+            cand = np.where(s_ok, cand, np.inf)
+            take = cand < best[0, :, ti]
+            best[0, take, ti] = cand[take]
+            arg[0, take, ti] = POLICY_WAIT
+    return best, arg
+
+
+def solve_shortterm(p: ShortTermProblem, dtype=np.float64, stages: int | None = None) -> ShortTermSolution:
+    """Backward sweep of the short-term problem (all stages, or the last ``stages`` of them)."""
+    p.validate()
+    n = p.n_stages
+    nv, ns, nt = p.shape
+    t0 = time.perf_counter()
+    J = np.full((n + 1, nv, ns, nt), np.inf, dtype=dtype)
+    pol = np.full((n, nv, ns, nt), POLICY_INFEASIBLE, dtype=np.int32)
+    lead_ok = lead_ok_mask(p)
+    move_ok = move_ok_mask(p)
+    J[n] = np.where(lead_ok[n][:, None, :], _terminal(p, dtype)[:, :, None], np.inf)
+    k_end = 0 if stages is None else max(0, n - stages)
+    for k in range(n - 1, k_end - 1, -1):
+        J[k], pol[k] = shortterm_stage(p, k, J[k + 1], move_ok[k], lead_ok[k], dtype)
+    return ShortTermSolution(J=J, policy=pol, backend="numpy", solve_s=time.perf_counter() - t0)

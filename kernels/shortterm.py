@@ -1,0 +1,209 @@
+"""Taichi short-term sweep: J[k, i, s, t] over (v, SoC, t), kernels per stage.
+
+Two move kernels, same results:
+
+- ``chunk`` (CPU): the parallel loop runs over flattened (i, s, t-chunk)
+  items; inside, the loops are o -> u -> t with everything that does not
+  depend on t (next velocity, cost, SoC index and weight, time shift) hoisted
+  out of the innermost loop, which streams over contiguous t of J[k+1] and
+  of the output row (the accumulator, in L1).
+- ``point`` (GPU): one thread per state (i, s, t), best value in registers.
+
+Windows and the lead gap mask apply per state after the min over controls.
+Waiting at v = 0 then runs backward in t within the boundary (one serial
+kernel on CPU, one parallel-over-SoC launch per time step on a GPU).
+"""
+
+
+import math
+import time
+
+import numpy as np
+import taichi as ti
+
+from . import backend
+from .longterm import from_device, to_device
+from .problems import POLICY_INFEASIBLE, ShortTermProblem, ShortTermSolution
+from .tables import index_weights, lead_ok_mask, move_ok_mask, sweep_tables, terminal_values
+
+nd = ti.types.ndarray
+KERNELS = ("auto", "chunk", "point")
+
+
+@ti.kernel
+def _move_chunk(J: nd(ndim=4), pol: nd(ndim=4), k: ti.i32, prof: ti.i32, vmax_k: ti.i32,
+                vmax_k1: ti.i32, offset_min: ti.i32, cost: nd(ndim=4), s_lo: nd(ndim=4),
+                s_lo2: nd(ndim=4), s_w: nd(ndim=4), s_first: nd(ndim=4), s_stop: nd(ndim=4),
+                t_lo: nd(ndim=3), t_lo2: nd(ndim=3), t_w: nd(ndim=3), t_first: nd(ndim=3),
+                t_stop: nd(ndim=3), move_ok: nd(ndim=2), lead_ok: nd(ndim=3), big: float,
+                thresh: float, tchunk: ti.i32):
+    nv, ns, nt = J.shape[1], J.shape[2], J.shape[3]
+    no, nu = cost.shape[2], cost.shape[3]
+    nch = (nt + tchunk - 1) // tchunk
+    for item in range(nv * ns * nch):
+        i = item // (ns * nch)
+        r = item - i * (ns * nch)
+        s = r // nch
+        ta = (r - s * nch) * tchunk
+        tb = ti.min(ta + tchunk, nt)
+        for t in range(ta, tb):
+            J[k, i, s, t] = big
+            pol[k, i, s, t] = -1
+        if i <= vmax_k:
+            for o in range(no):
+                j = i + offset_min + o
+                if j >= 0 and j <= vmax_k1:
+                    t1 = ti.max(ta, t_first[prof, i, o])
+                    t2 = ti.min(tb, t_stop[prof, i, o])
+                    if t1 < t2:
+                        wt = t_w[prof, i, o]
+                        l1 = t_lo[prof, i, o]
+                        l2 = t_lo2[prof, i, o]
+                        for u in range(nu):
+                            if s >= s_first[prof, i, o, u] and s < s_stop[prof, i, o, u]:
+                                ws = s_w[prof, i, o, u]
+                                r1 = s + s_lo[prof, i, o, u]
+                                r2 = s + s_lo2[prof, i, o, u]
+                                cc = cost[prof, i, o, u]
+                                w00 = (1.0 - ws) * (1.0 - wt)
+                                w01 = (1.0 - ws) * wt
+                                w10 = ws * (1.0 - wt)
+                                w11 = ws * wt
+                                code = o * nu + u
+                                for t in range(t1, t2):
+                                    val = (cc + w00 * J[k + 1, j, r1, t + l1] + w01 * J[k + 1, j, r1, t + l2]
+                                           + w10 * J[k + 1, j, r2, t + l1] + w11 * J[k + 1, j, r2, t + l2])
+                                    if val < J[k, i, s, t]:
+                                        J[k, i, s, t] = val
+                                        pol[k, i, s, t] = code
+        for t in range(ta, tb):
+            if J[k, i, s, t] >= thresh or move_ok[k, t] == 0 or lead_ok[k, i, t] == 0:
+                J[k, i, s, t] = big
+                pol[k, i, s, t] = -1
+
+
+@ti.kernel
+def _move_point(J: nd(ndim=4), pol: nd(ndim=4), k: ti.i32, prof: ti.i32, vmax_k: ti.i32,
+                vmax_k1: ti.i32, offset_min: ti.i32, cost: nd(ndim=4), s_lo: nd(ndim=4),
+                s_lo2: nd(ndim=4), s_w: nd(ndim=4), s_first: nd(ndim=4), s_stop: nd(ndim=4),
+                t_lo: nd(ndim=3), t_lo2: nd(ndim=3), t_w: nd(ndim=3), t_first: nd(ndim=3),
+                t_stop: nd(ndim=3), move_ok: nd(ndim=2), lead_ok: nd(ndim=3), big: float,
+                thresh: float, tchunk: ti.i32):
+    nv, ns, nt = J.shape[1], J.shape[2], J.shape[3]
+    no, nu = cost.shape[2], cost.shape[3]
+    for item in range(nv * ns * nt):
+        i = item // (ns * nt)
+        r = item - i * (ns * nt)
+        s = r // nt
+        t = r - s * nt
+        best = big
+        arg = -1
+        if i <= vmax_k and move_ok[k, t] != 0 and lead_ok[k, i, t] != 0:
+            for o in range(no):
+                j = i + offset_min + o
+                if j >= 0 and j <= vmax_k1 and t >= t_first[prof, i, o] and t < t_stop[prof, i, o]:
+                    wt = t_w[prof, i, o]
+                    q1 = t + t_lo[prof, i, o]
+                    q2 = t + t_lo2[prof, i, o]
+                    for u in range(nu):
+                        if s >= s_first[prof, i, o, u] and s < s_stop[prof, i, o, u]:
+                            ws = s_w[prof, i, o, u]
+                            r1 = s + s_lo[prof, i, o, u]
+                            r2 = s + s_lo2[prof, i, o, u]
+                            val = cost[prof, i, o, u] + (1.0 - ws) * (
+                                (1.0 - wt) * J[k + 1, j, r1, q1] + wt * J[k + 1, j, r1, q2]) + ws * (
+                                (1.0 - wt) * J[k + 1, j, r2, q1] + wt * J[k + 1, j, r2, q2])
+                            if val < best:
+                                best = val
+                                arg = o * nu + u
+        if best >= thresh:
+            best = big
+            arg = -1
+        J[k, i, s, t] = best
+        pol[k, i, s, t] = arg
+
+
+@ti.kernel
+def _wait_serial(J: nd(ndim=4), pol: nd(ndim=4), k: ti.i32, wait_cost: float, lo: ti.i32,
+                 lo2: ti.i32, w: float, first: ti.i32, stop: ti.i32, lead_ok: nd(ndim=3)):
+    nt = J.shape[3]
+    ti.loop_config(serialize=True)
+    for it in range(nt - 1):
+        t = nt - 2 - it
+        if lead_ok[k, 0, t] != 0:
+            for s in range(first, stop):
+                val = wait_cost + (1.0 - w) * J[k, 0, s + lo, t + 1] + w * J[k, 0, s + lo2, t + 1]
+                if val < J[k, 0, s, t]:
+                    J[k, 0, s, t] = val
+                    pol[k, 0, s, t] = -2
+
+
+@ti.kernel
+def _wait_step(J: nd(ndim=4), pol: nd(ndim=4), k: ti.i32, t: ti.i32, wait_cost: float, lo: ti.i32,
+               lo2: ti.i32, w: float, first: ti.i32, stop: ti.i32):
+    for s in range(first, stop):
+        val = wait_cost + (1.0 - w) * J[k, 0, s + lo, t + 1] + w * J[k, 0, s + lo2, t + 1]
+        if val < J[k, 0, s, t]:
+            J[k, 0, s, t] = val
+            pol[k, 0, s, t] = -2
+
+
+def solve_shortterm(problem: ShortTermProblem, *, kernel: str = "auto", t_chunk: int = 64,
+                    validate: bool = True) -> ShortTermSolution:
+    """Backward sweep of the short-term problem on the initialised Taichi backend.
+
+    kernel: ``auto`` (chunk on CPU, point on a GPU), ``chunk`` or ``point``;
+    ``t_chunk``: time points per work item of the chunk kernel. Returns J
+    (N+1, nv, ns, nt) with +inf for infeasible and the policy (N, nv, ns, nt)
+    int32 (o * nu + u, -1 infeasible, -2 wait).
+    """
+    from ecotai.errors import ConfigError
+
+    if kernel not in KERNELS:
+        raise ConfigError("solve_shortterm", "kernel", f"unknown kernel {kernel!r}", " | ".join(KERNELS))
+    if int(t_chunk) < 1:
+        raise ConfigError("solve_shortterm", "t_chunk", f"must be >= 1, got {t_chunk}")
+    st = backend.current()
+    if validate:
+        problem.validate()
+    dtype = backend.dtype_of(st)
+    t0 = time.perf_counter()
+    n = problem.n_stages
+    nv, ns, nt = problem.shape
+    cpu = st.is_cpu
+    if kernel == "auto":
+        kernel = "chunk" if cpu else "point"
+    tb = sweep_tables(problem, dtype, nt)
+    lead_ok = lead_ok_mask(problem)
+    move_ok = move_ok_mask(problem).astype(np.int32)
+    J = np.full((n + 1, nv, ns, nt), tb.big, dtype=dtype)
+    J[n] = np.where(lead_ok[n][:, None, :], terminal_values(problem, dtype, tb.big)[:, :, None], tb.big)
+    pol = np.full((n, nv, ns, nt), POLICY_INFEASIBLE, dtype=np.int32)
+    Jd, pd = to_device(J, cpu), to_device(pol, cpu)
+    tabs = [to_device(a, cpu) for a in (tb.cost, tb.s_lo, tb.s_lo2, tb.s_w, tb.s_first, tb.s_stop,
+                                        tb.t_lo, tb.t_lo2, tb.t_w, tb.t_first, tb.t_stop)]
+    mo, lo_d = to_device(move_ok, cpu), to_device(lead_ok.astype(np.int32), cpu)
+    move = _move_chunk if kernel == "chunk" else _move_point
+    prof = np.asarray(problem.stage_profile, dtype=np.int64)
+    vmax = np.asarray(problem.v_max_index, dtype=np.int64)
+    om = int(problem.offset_min)
+    wc = float(problem.wait_cost)
+    soc = np.asarray(problem.soc_grid, dtype=np.float64)
+    wl, wl2, ww, wf, wsp = index_weights(np.array([float(problem.wait_dsoc) / ((soc[-1] - soc[0]) / (ns - 1))]), ns)
+    wargs = (min(wc, tb.big), int(wl[0]), int(wl2[0]), float(ww[0]), int(wf[0]), int(wsp[0]))
+    for k in range(n - 1, -1, -1):
+        move(Jd, pd, k, int(prof[k]), int(vmax[k]), int(vmax[k + 1]), om, *tabs, mo, lo_d,
+             tb.big, tb.thresh, int(t_chunk))
+        if math.isfinite(wc) and nt > 1:
+            if cpu:
+                _wait_serial(Jd, pd, k, *wargs, lo_d)
+            else:
+                for t in range(nt - 2, -1, -1):
+                    if lead_ok[k, 0, t]:
+                        _wait_step(Jd, pd, k, t, *wargs)
+    ti.sync()
+    J, pol = from_device(Jd), from_device(pd)
+    bad = J >= tb.thresh
+    J[bad] = np.inf
+    pol[bad[:n]] = POLICY_INFEASIBLE
+    return ShortTermSolution(J=J, policy=pol, backend=st.arch, solve_s=time.perf_counter() - t0)
