@@ -31,7 +31,7 @@ def _run(path, n=120, log_dp=False):
             obs = NS(lead=NS(gap_m=gap, speed_mps=v + 0.5, accel_mps2=0.0, position_m=x + gap), signals=())
             tau = np.arange(0.0, 10.0, 0.5)
             cmd = {"target_speed_mps": v, "solve_ms": 20.0 + k % 3, "fallback": k == 7,
-                   "plan": {"time_s": tau, "speed_mps": np.full(tau.size, v), "position_m": x + v * tau,
+                   "plan": {"time_s": t + tau, "speed_mps": np.full(tau.size, v), "position_m": x + v * tau,
                             "lead_speed_mps": np.full(50, v + 0.5), "cost_to_go": np.arange(200 * 90.0).reshape(200, 90)}}
             states = {"s1": "R" if 10 <= t < 27 else "G", "s2": "Y" if k == 3 else "G"}
             log.step(t, k, plant=plant, obs=obs, command=cmd, d_safe_m=12.0, signal_states=states)
@@ -76,6 +76,9 @@ def test_plan_strips_anchored_at_current_time_and_dp(tmp_path):
     # step 11: t = 5.5 s; strips in (time, -position)
     assert ego[0][0] == pytest.approx(5.5) and lead[0][0] == pytest.approx(5.6)
     assert lead[0][1] < ego[0][1]  # lead ahead (negated)
+    speed_rows = [r for c in chunks if c.entity_path == "/plan/speed" and not c.is_static
+                  for r in c.to_record_batch().column("LineStrips2D:strips").to_pylist()]
+    assert len(speed_rows) == 12 and len(speed_rows[-1][1]) == 50  # lead prediction: 5 s at 0.1 s
     dp = [c for c in chunks if c.entity_path == "/dp/cost_to_go"]
     assert sum(c.num_rows for c in dp) == 3  # steps 0, 5, 10
 
@@ -85,3 +88,22 @@ def test_step_before_start_is_an_error(tmp_path):
     with pytest.raises(RuntimeError, match="start"):
         log.step(0.0, 0)
     log.close()
+
+
+def test_plan_with_lead_positions_only(tmp_path):
+    """The eco MPC's plan dict: absolute times, lead_time_s + lead_position_m, no lead speeds."""
+    path = tmp_path / "mpc.rrd"
+    with SimLogger(path) as log:
+        log.start({"controller": "eco"})
+        plan = {"time_s": np.array([3.0, 4.0, 5.5]), "position_m": np.array([30.0, 40.0, 55.0]),
+                "speed_mps": np.array([10.0, 10.0, 10.0]), "soc": np.array([0.6, 0.6, 0.6]),
+                "lead_time_s": np.array([3.0, 4.0]), "lead_position_m": np.array([60.0, 70.0])}
+        log.step(3.2, 32, plant={"speed_mps": 10.0, "position_m": 32.0}, command={"target_speed_mps": 10.0, "plan": plan})
+        log.finish({"fuel_g": 1.0})
+    chunks = RrdReader(path).stream().to_chunks()
+    (ego, lead), = [r for c in chunks if c.entity_path == "/plan/position" and not c.is_static
+                    for r in c.to_record_batch().column("LineStrips2D:strips").to_pylist()]
+    assert ego == [[3.0, -30.0], [4.0, -40.0], [5.5, -55.0]] and lead == [[3.0, -60.0], [4.0, -70.0]]
+    (speed,), = [r for c in chunks if c.entity_path == "/plan/speed" and not c.is_static
+                 for r in c.to_record_batch().column("LineStrips2D:strips").to_pylist()]
+    assert len(speed) == 3

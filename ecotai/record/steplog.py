@@ -165,11 +165,11 @@ class SimLogger:
             plant: ``PlantState`` after the step (ego position/speed/SoC/fuel/torques/gear).
             obs: the ``Observation`` the controller saw (lead gap/speed/position, signals).
             command: the controller's ``Command`` (target speed, solve_ms, fallback, plan).
-                ``command.plan`` (dict, optional): ``time_s`` (horizon time from ``t_s``, s),
+                ``command.plan`` (dict, optional): ``time_s`` (absolute planned times, s),
                 ``position_m`` (route position, m), ``speed_mps``, ``soc``; the lead
-                prediction ``lead_speed_mps`` with ``lead_time_s`` (horizon time; default
-                0.1 s steps from 0.1) and ``lead_position_m`` (default: integrated from the
-                lead's current position); ``cost_to_go`` (2-D array, logged with ``log_dp``).
+                prediction ``lead_time_s`` (absolute; default ``t_s`` + 0.1, 0.2, ...) with
+                ``lead_position_m`` and/or ``lead_speed_mps`` (a missing position is
+                integrated from the lead's current one); ``cost_to_go`` (2-D, ``log_dp``).
             d_safe_m: the safe-gap bound at this step [m] (None: not logged).
             signal_states: every signal's state now, ``{id: "G"|"Y"|"R"}`` or objects with
                 ``id, position_m, state``; default: the signals in ``obs.signals``. Pass all
@@ -238,35 +238,36 @@ class SimLogger:
         return out
 
     def _log_plan(self, t: float, plan: Any, lead_pos: float | None, lead_speed: float | None) -> None:
-        tau = _get(plan, "time_s")
-        speed_strips, pos_strips = [], []
-        if tau is not None:
-            tt = t + np.asarray(tau, dtype=np.float64)
-            for key, strips in (("speed_mps", speed_strips), ("position_m", pos_strips)):
-                arr = _get(plan, key)
-                if arr is not None and len(arr) == len(tt):
-                    strips.append(np.c_[tt, -np.asarray(arr, dtype=np.float64)])
-        lv = _get(plan, "lead_speed_mps")
-        if lv is not None and len(lv):
-            lv = np.asarray(lv, dtype=np.float64)
-            lt = _get(plan, "lead_time_s")
-            lt = np.arange(1, len(lv) + 1) * 0.1 if lt is None else np.asarray(lt, dtype=np.float64)
-            lp = _get(plan, "lead_position_m")
-            if lp is None and lead_pos is not None:
-                # trapezoidal integration from the lead's current position and speed
-                v0 = lead_speed if lead_speed is not None else lv[0]
-                vv = np.concatenate([[v0], lv])
-                dt = np.diff(np.concatenate([[0.0], lt]))
-                lp = lead_pos + np.cumsum(0.5 * (vv[1:] + vv[:-1]) * dt)
-            lead_speed_strip = np.c_[t + lt, -lv]
-            # keep strip order (ego, lead) for the static colors; an absent ego plan -> empty strip
-            speed_strips = (speed_strips or [np.zeros((0, 2))]) + [lead_speed_strip]
-            if lp is not None:
-                pos_strips = (pos_strips or [np.zeros((0, 2))]) + [np.c_[t + lt, -np.asarray(lp, dtype=np.float64)]]
-        if speed_strips:
-            self.rec.line_strip("plan/speed", speed_strips)
-        if pos_strips:
-            self.rec.line_strip("plan/position", pos_strips)
+        empty = np.zeros((0, 2))
+        ego_v = ego_x = lead_v = lead_x = None
+        tt = _get(plan, "time_s")
+        if tt is not None:
+            tt = np.asarray(tt, dtype=np.float64)
+            v, x = _get(plan, "speed_mps"), _get(plan, "position_m")
+            if v is not None and len(v) == len(tt):
+                ego_v = np.c_[tt, -np.asarray(v, dtype=np.float64)]
+            if x is not None and len(x) == len(tt):
+                ego_x = np.c_[tt, -np.asarray(x, dtype=np.float64)]
+        lv, lp, lt = _get(plan, "lead_speed_mps"), _get(plan, "lead_position_m"), _get(plan, "lead_time_s")
+        n = len(lv) if lv is not None else (len(lp) if lp is not None else 0)
+        if n:
+            lt = t + np.arange(1, n + 1) * 0.1 if lt is None else np.asarray(lt, dtype=np.float64)
+            if lv is not None:
+                lv = np.asarray(lv, dtype=np.float64)
+                lead_v = np.c_[lt, -lv]
+                if lp is None and lead_pos is not None:
+                    # trapezoidal integration from the lead's current position and speed
+                    v0 = lead_speed if lead_speed is not None else lv[0]
+                    vv = np.concatenate([[v0], lv])
+                    dt = np.diff(np.concatenate([[t], lt]))
+                    lp = lead_pos + np.cumsum(0.5 * (vv[1:] + vv[:-1]) * dt)
+            if lp is not None and len(lp) == len(lt):
+                lead_x = np.c_[lt, -np.asarray(lp, dtype=np.float64)]
+        # strip order (ego, lead) matches the static colors; an absent one is an empty strip
+        if ego_v is not None or lead_v is not None:
+            self.rec.line_strip("plan/speed", [empty if ego_v is None else ego_v] + ([lead_v] if lead_v is not None else []))
+        if ego_x is not None or lead_x is not None:
+            self.rec.line_strip("plan/position", [empty if ego_x is None else ego_x] + ([lead_x] if lead_x is not None else []))
 
     def _log_dp(self, ctg: np.ndarray) -> None:
         if ctg.ndim > 2:
