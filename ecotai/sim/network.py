@@ -1,0 +1,407 @@
+"""The SUMO network of a scenario: built with netconvert (cached) or taken from a .net.xml.
+
+A built network is a straight one-lane arterial along x with elevation from
+the scenario's grade, one two-way cross street at every signal and stop sign,
+signals as ``traffic_light`` junctions and stop signs as ``allway_stop``
+junctions, plus an exit road beyond the route's end for the lead car.
+netconvert shortens the lanes at every junction, so the network is built twice:
+the first pass measures where each stop line lands and the second moves the
+junctions so that every stop line sits exactly at the scenario's position.
+
+The result, :class:`RouteMap`, maps SUMO lanes to route positions and holds the
+measured stop lines and the fixed-time programs (an additional file) that make
+SUMO's signals follow :mod:`ecotai.spat`. Networks are cached under
+``ecotai.paths.cache_dir()/networks`` keyed by the hash of the generated
+netconvert input and the netconvert version.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import subprocess
+import tempfile
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+from ecotai.errors import ConfigError, EcotaiError
+from ecotai.paths import cache_dir
+from ecotai.scenario import Scenario, Signal
+
+CROSS_LANE_WIDTH_M = 3.2
+"""Lane width used for every edge of a built network [m]."""
+STOP_LINE_TOLERANCE_M = 0.02
+"""Largest allowed difference between a built stop line and the scenario's [m]."""
+USER_NET_TOLERANCE_M = 1.0
+"""Largest allowed difference for a user-supplied network's stop lines [m]."""
+
+
+@dataclass
+class RouteMap:
+    """A network ready for SUMO, seen from the route (route positions in metres)."""
+
+    net_file: str
+    """Path of the .net.xml."""
+    tls_file: str
+    """Additional file with the fixed-time programs (programID ``ecotai``)."""
+    route_edges: list[str]
+    """The ego's route (edge ids)."""
+    lead_edges: list[str]
+    """The lead's route: the ego's plus the exit road (built networks)."""
+    lane_offsets: dict[str, float]
+    """Route position of the start of every lane on the lead's route, internal lanes included [m]."""
+    route_length_m: float
+    """Length of the ego's route in the network [m]."""
+    stop_lines: dict[str, float]
+    """Signal / stop-sign id -> measured route position of its stop line [m]."""
+    tls_ids: dict[str, str]
+    """Signal id -> SUMO traffic-light id."""
+    tls_link_index: dict[str, int]
+    """Signal id -> link index of the route's connection in its traffic light's state string."""
+    cross_routes: list[tuple[str, list[str], float]] = field(default_factory=list)
+    """Cross-street demand: (route id, edges, vehicles per hour)."""
+    cache_key: str = ""
+    """Hash the network is cached under."""
+
+    def route_position(self, lane_id: str, lane_pos_m: float) -> float | None:
+        """Route position of a point on a lane; None when the lane is not on the route."""
+        off = self.lane_offsets.get(lane_id)
+        return None if off is None else off + lane_pos_m
+
+
+def find_binary(name: str) -> str:
+    """Path of a SUMO binary (eclipse-sumo's SUMO_HOME/bin first, then PATH)."""
+    candidates = []
+    home = os.environ.get("SUMO_HOME")
+    try:
+        import sumo  # eclipse-sumo's Python package: sumo.SUMO_HOME
+
+        candidates.append(Path(sumo.SUMO_HOME) / "bin" / name)
+    except ImportError:
+        pass
+    if home:
+        candidates.append(Path(home) / "bin" / name)
+    for c in candidates:
+        if c.is_file() and os.access(c, os.X_OK):
+            return str(c)
+    found = shutil.which(name)
+    if found:
+        return found
+    raise EcotaiError(f"SUMO binary {name!r} not found (install it with `pip install eclipse-sumo` or set SUMO_HOME)")
+
+
+def _netconvert_version(binary: str) -> str:
+    try:
+        out = subprocess.run([binary, "--version"], capture_output=True, text=True, timeout=60)
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        raise EcotaiError(f"cannot run {binary}: {exc}") from None
+    return out.stdout.splitlines()[0] if out.stdout else "unknown"
+
+
+# -- built networks --------------------------------------------------------------
+
+
+def _features(scen: Scenario) -> list[tuple[str, float, str, float]]:
+    """(id, stop-line position, node type, cross flow) of every signal and stop sign."""
+    out = [(s.id, s.position_m, "traffic_light", s.cross_flow_vph) for s in scen.signals]
+    out += [(s.id, s.position_m, "allway_stop", s.cross_flow_vph) for s in scen.stop_signs]
+    return sorted(out, key=lambda f: f[1])
+
+
+def _main_nodes(scen: Scenario, shifts: dict[str, float]) -> list[tuple[str, float, float, str]]:
+    """Main-road nodes (id, x, route position, type) along the route, sorted by x."""
+    nodes = [("start", 0.0, 0.0, "priority")]
+    feats = _features(scen)
+    for fid, pos, typ, _ in feats:
+        nodes.append((fid, pos + shifts.get(fid, 0.0), pos, typ))
+    for i, seg in enumerate(scen.segments[:-1]):
+        b = seg.end_m
+        if all(abs(b - n[1]) > 1.0 for n in nodes):
+            nodes.append((f"b{i + 1}", b, b, "priority"))
+    nodes.append(("end", scen.length_m + shifts.get("end", 0.0), scen.length_m, "priority"))
+    if scen.network.exit_length_m > 0:
+        x = scen.length_m + scen.network.exit_length_m
+        nodes.append(("exit", x, x, "priority"))
+    return sorted(nodes, key=lambda n: n[1])
+
+
+def _net_inputs(scen: Scenario, shifts: dict[str, float]) -> tuple[str, str, list[str], list[str], list]:
+    """nodes XML, edges XML, route edges, lead edges, cross routes."""
+    L = scen.network.cross_street_length_m
+    main = _main_nodes(scen, shifts)
+    feats = {f[0]: f for f in _features(scen)}
+    nod = ["<nodes>"]
+    edg = ["<edges>"]
+    for nid, x, pos, typ in main:
+        z = scen.elevation_at(min(pos, scen.length_m))
+        nod.append(f'  <node id="{nid}" x="{x:.3f}" y="0" z="{z:.4f}" type="{typ}"/>')
+    route, cross = [], []
+    for (a, _xa, pa, _), (b, _xb, pb, _) in zip(main, main[1:], strict=False):
+        eid = f"{a}__{b}"
+        mid = min(0.5 * (pa + pb), scen.length_m - 1e-6)
+        speed = scen.speed_limit_at(mid) if pa < scen.length_m else scen.segments[-1].speed_limit_mps
+        edg.append(f'  <edge id="{eid}" from="{a}" to="{b}" numLanes="1" speed="{speed:.4f}" priority="3" '
+                   f'width="{CROSS_LANE_WIDTH_M}"/>')
+        route.append(eid)
+    for fid, (_, _, _, flow) in feats.items():
+        x = next(n[1] for n in main if n[0] == fid)
+        z = scen.elevation_at(feats[fid][1])
+        nod.append(f'  <node id="{fid}_n" x="{x:.3f}" y="{L:.1f}" z="{z:.4f}" type="priority"/>')
+        nod.append(f'  <node id="{fid}_s" x="{x:.3f}" y="{-L:.1f}" z="{z:.4f}" type="priority"/>')
+        v = scen.network.cross_speed_limit_mps
+        for a, b, name in ((f"{fid}_n", fid, "sb_in"), (fid, f"{fid}_s", "sb_out"),
+                           (f"{fid}_s", fid, "nb_in"), (fid, f"{fid}_n", "nb_out")):
+            edg.append(f'  <edge id="{fid}_{name}" from="{a}" to="{b}" numLanes="1" speed="{v:.4f}" priority="1" '
+                       f'width="{CROSS_LANE_WIDTH_M}"/>')
+        if flow > 0:
+            cross.append((f"{fid}_sb", [f"{fid}_sb_in", f"{fid}_sb_out"], flow))
+            cross.append((f"{fid}_nb", [f"{fid}_nb_in", f"{fid}_nb_out"], flow))
+    nod.append("</nodes>")
+    edg.append("</edges>")
+    end_idx = next(i for i, e in enumerate(route) if e.endswith("__end")) + 1
+    return "\n".join(nod) + "\n", "\n".join(edg) + "\n", route[:end_idx], route, cross
+
+
+NETCONVERT_OPTIONS = (
+    "--no-turnarounds", "true",
+    "--offset.disable-normalization", "true",
+    "--default.lanewidth", str(CROSS_LANE_WIDTH_M),
+    "--tls.default-type", "static",
+    "--no-warnings", "true",
+)
+
+
+def _run_netconvert(binary: str, workdir: Path, nod: str, edg: str, tag: str) -> Path:
+    (workdir / f"{tag}.nod.xml").write_text(nod)
+    (workdir / f"{tag}.edg.xml").write_text(edg)
+    out = workdir / f"{tag}.net.xml"
+    cmd = [binary, "-n", f"{tag}.nod.xml", "-e", f"{tag}.edg.xml", "-o", out.name, *NETCONVERT_OPTIONS]
+    try:
+        proc = subprocess.run(cmd, cwd=workdir, capture_output=True, text=True, timeout=300)
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        raise EcotaiError(f"netconvert failed: {exc}") from None
+    if proc.returncode != 0 or not out.is_file():
+        msg = (proc.stderr or proc.stdout).strip().splitlines()
+        raise EcotaiError(f"netconvert failed (exit {proc.returncode}): {msg[-1] if msg else 'no output'}")
+    return out
+
+
+def _measure(net_file: Path, edges: list[str]):
+    """Lane offsets along ``edges``, lane lengths, and the route's TLS / stop junctions."""
+    import sumolib
+
+    net = sumolib.net.readNet(str(net_file), withInternal=True)
+    offsets: dict[str, float] = {}
+    ends: list[tuple[str, str, float, str | None, int]] = []  # (junction, type, stop line, tls id, link index)
+    lengths: dict[str, float] = {}
+    pos = 0.0
+    for k, eid in enumerate(edges):
+        if not net.hasEdge(eid):
+            raise EcotaiError(f"{net_file}: route edge {eid!r} is not in the network")
+        edge = net.getEdge(eid)
+        lane = edge.getLanes()[0]
+        offsets[lane.getID()] = pos
+        lengths[lane.getID()] = lane.getLength()
+        pos += lane.getLength()
+        if k + 1 == len(edges):
+            break
+        nxt = net.getEdge(edges[k + 1]) if net.hasEdge(edges[k + 1]) else None
+        conns = edge.getOutgoing().get(nxt, []) if nxt is not None else []
+        if not conns:
+            raise EcotaiError(f"{net_file}: edge {eid!r} does not connect to {edges[k + 1]!r}")
+        conn = conns[0]
+        node = edge.getToNode()
+        ends.append((node.getID(), node.getType(), pos, conn.getTLSID() or None, conn.getTLLinkIndex()))
+        via = conn.getViaLaneID()
+        while via:
+            vl = net.getLane(via)
+            offsets[via] = pos
+            lengths[via] = vl.getLength()
+            pos += vl.getLength()
+            outs = vl.getOutgoing()
+            via = outs[0].getViaLaneID() if outs and outs[0].getViaLaneID() else ""
+            if outs and not outs[0].getViaLaneID() and outs[0].getToLane().getEdge().getFunction() == "internal":
+                via = outs[0].getToLane().getID()
+    tls: dict[str, list[tuple[int, str, str, str]]] = {}
+    for tl in net.getTrafficLights():
+        links = []
+        for in_lane, out_lane, idx in tl.getConnections():
+            d = "s"
+            for c in in_lane.getEdge().getOutgoing().get(out_lane.getEdge(), []):
+                d = c.getDirection()
+            links.append((idx, in_lane.getEdge().getID(), out_lane.getEdge().getID(), d))
+        tls[tl.getID()] = links
+    return offsets, lengths, ends, tls
+
+
+def _tls_program(sig: Signal, tls_id: str, links, route_edges: set[str]) -> str:
+    """A fixed-time tlLogic that reproduces ``ecotai.spat`` for the route's direction."""
+    n = max(i for i, *_ in links) + 1
+    main = [False] * n
+    straight = [True] * n
+    for idx, in_edge, _out, d in links:
+        main[idx] = main[idx] or in_edge in route_edges
+        straight[idx] = d == "s"
+
+    def state(main_c: str, cross_c: str) -> str:
+        out = []
+        for i in range(n):
+            c = main_c if main[i] else cross_c
+            if c == "G" and not straight[i]:
+                c = "g"
+            out.append(c)
+        return "".join(out)
+
+    cross_green = sig.red_s - 2 * sig.all_red_s - sig.yellow_s
+    phases = [(sig.green_s, state("G", "r")), (sig.yellow_s, state("y", "r")), (sig.all_red_s, state("r", "r")),
+              (cross_green, state("r", "G")), (sig.yellow_s, state("r", "y")), (sig.all_red_s, state("r", "r"))]
+    body = "\n".join(f'    <phase duration="{d:.1f}" state="{s}"/>' for d, s in phases if d > 0)
+    return (f'  <tlLogic id={quoteattr(tls_id)} type="static" programID="ecotai" offset="{sig.offset_s % sig.cycle_s:.1f}">\n'
+            f"{body}\n  </tlLogic>")
+
+
+def _atomic_dir(final: Path, build) -> None:
+    """Build into a temporary sibling folder and rename it into place (safe for parallel builds)."""
+    final.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=final.name + ".tmp", dir=final.parent))
+    try:
+        build(tmp)
+        try:
+            os.replace(tmp, final)
+        except OSError:
+            if not (final / "meta.json").is_file():
+                raise
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _load_meta(folder: Path) -> RouteMap:
+    meta = json.loads((folder / "meta.json").read_text())
+    meta["net_file"] = str(folder / meta["net_file"])
+    meta["tls_file"] = str(folder / meta["tls_file"])
+    meta["cross_routes"] = [tuple(r) for r in meta["cross_routes"]]
+    return RouteMap(**meta)
+
+
+def _write_meta(folder: Path, rm: RouteMap) -> None:
+    d = asdict(rm)
+    d["net_file"] = Path(rm.net_file).name
+    d["tls_file"] = Path(rm.tls_file).name
+    (folder / "meta.json").write_text(json.dumps(d, indent=1))
+
+
+def _build_generated(scen: Scenario, binary: str, folder: Path, key: str) -> RouteMap:
+    src = scen.source or scen.name
+    shifts: dict[str, float] = {}
+    feats = _features(scen)
+    for it in range(4):
+        nod, edg, route, lead, cross = _net_inputs(scen, shifts)
+        net = _run_netconvert(binary, folder, nod, edg, f"pass{it + 1}")
+        offsets, lengths, ends, tls = _measure(net, lead)
+        lines = {j: p for j, _t, p, _tl, _i in ends}
+        targets = {f[0]: f[1] for f in feats}
+        lines["end"] = offsets[f"{route[-1]}_0"] + lengths[f"{route[-1]}_0"]
+        targets["end"] = scen.length_m
+        err = {j: targets[j] - lines[j] for j in targets}
+        if max(abs(e) for e in err.values()) <= STOP_LINE_TOLERANCE_M:
+            break
+        for j, e in err.items():
+            shifts[j] = shifts.get(j, 0.0) + e
+    else:
+        worst = max(err, key=lambda j: abs(err[j]))
+        raise EcotaiError(f"{src}: netconvert put stop line {worst!r} {err[worst]:+.3f} m off after 4 passes")
+    final = folder / "net.net.xml"
+    os.replace(net, final)
+    route_set = set(route)
+    progs = [_tls_program(s, s.id, tls[s.id], route_set) for s in scen.signals]
+    tls_file = folder / "tls.add.xml"
+    tls_file.write_text("<additional>\n" + "\n".join(progs) + "\n</additional>\n")
+    for s in scen.signals:
+        if not any(e == s.id for e, _t, _p, tl, _i in ends if tl):
+            raise EcotaiError(f"{src}: signal {s.id!r} is not a traffic light on the route after netconvert")
+    return RouteMap(net_file=str(final), tls_file=str(tls_file), route_edges=route, lead_edges=lead,
+                    lane_offsets=offsets, route_length_m=lines["end"],
+                    stop_lines={f[0]: lines[f[0]] for f in feats}, tls_ids={s.id: s.id for s in scen.signals},
+                    tls_link_index={s.id: next(i for j, _t, _p, tl, i in ends if j == s.id) for s in scen.signals},
+                    cross_routes=cross, cache_key=key)
+
+
+def _build_user(scen: Scenario, folder: Path, key: str) -> RouteMap:
+    """Map a user-supplied network onto the scenario and write its signal programs."""
+    src = scen.source or scen.name
+    net_file = Path(scen.network.net_file)
+    edges = list(scen.network.edges)
+    offsets, lengths, ends, tls = _measure(net_file, edges)
+    last = next(lane for lane in offsets if lane.rsplit("_", 1)[0] == edges[-1])
+    length = offsets[last] + lengths[last]
+    if abs(length - scen.length_m) > max(USER_NET_TOLERANCE_M, 0.01 * scen.length_m):
+        raise ConfigError(src, "length_m", f"{scen.length_m:g} differs from the route's length in the network",
+                          f"about {length:.1f}")
+    stop_lines: dict[str, float] = {}
+    tls_ids: dict[str, str] = {}
+    tl_ends = [(j, p, tl, i) for j, _t, p, tl, i in ends if tl]
+    stop_ends = [(j, p) for j, t, p, tl, _i in ends
+                 if not tl and t in ("allway_stop", "priority_stop", "right_before_left")]
+    link_index: dict[str, int] = {}
+    for i, s in enumerate(scen.signals):
+        want = s.tls_id or s.id
+        match = [e for e in tl_ends if e[2] == want] or [e for e in tl_ends if abs(e[1] - s.position_m) < 10.0]
+        if not match:
+            raise ConfigError(src, f"signals[{i}]", f"no traffic light {want!r} on the route near {s.position_m:g} m",
+                              "route traffic lights at " + ", ".join(f"{p:.1f} m ({tl})" for _j, p, tl, _i in tl_ends))
+        _j, p, tl, link_index[s.id] = match[0]
+        if abs(p - s.position_m) > USER_NET_TOLERANCE_M:
+            raise ConfigError(src, f"signals[{i}].position_m", f"{s.position_m:g} is not the stop line",
+                              f"{p:.2f} (measured in the network)")
+        stop_lines[s.id], tls_ids[s.id] = p, tl
+    for i, s in enumerate(scen.stop_signs):
+        match = [e for e in stop_ends if abs(e[1] - s.position_m) <= USER_NET_TOLERANCE_M]
+        if not match:
+            raise ConfigError(src, f"stop_signs[{i}].position_m", f"no stop junction on the route at {s.position_m:g}",
+                              "stop junctions at " + ", ".join(f"{p:.1f} m" for _j, p in stop_ends))
+        stop_lines[s.id] = match[0][1]
+    route_set = set(edges)
+    progs = [_tls_program(s, tls_ids[s.id], tls[tls_ids[s.id]], route_set) for s in scen.signals]
+    tls_file = folder / "tls.add.xml"
+    tls_file.write_text("<additional>\n" + "\n".join(progs) + "\n</additional>\n")
+    shutil.copy(net_file, folder / "net.net.xml")
+    return RouteMap(net_file=str(folder / "net.net.xml"), tls_file=str(tls_file), route_edges=edges, lead_edges=edges,
+                    lane_offsets=offsets, route_length_m=length, stop_lines=stop_lines, tls_ids=tls_ids,
+                    tls_link_index=link_index,
+                    cross_routes=[], cache_key=key)
+
+
+def build_network(scen: Scenario, *, use_cache: bool = True) -> RouteMap:
+    """Build (or fetch from the cache) the network of ``scen`` and map it onto the route."""
+    binary = find_binary("netconvert")
+    h = hashlib.sha256()
+    h.update(_netconvert_version(binary).encode())
+    if scen.network.net_file is None:
+        nod, edg, *_ = _net_inputs(scen, {})
+        h.update(nod.encode() + edg.encode() + " ".join(NETCONVERT_OPTIONS).encode())
+    else:
+        h.update(Path(scen.network.net_file).read_bytes())
+        h.update(json.dumps(list(scen.network.edges)).encode())
+    h.update(json.dumps([asdict(s) for s in scen.signals], sort_keys=True).encode())
+    h.update(json.dumps([asdict(s) for s in scen.stop_signs], sort_keys=True).encode())
+    h.update(b"ecotai-network-v2")
+    key = h.hexdigest()[:16]
+    folder = cache_dir() / "networks" / f"{scen.name}-{key}"
+    if use_cache and (folder / "meta.json").is_file():
+        return _load_meta(folder)
+    if folder.exists():
+        shutil.rmtree(folder, ignore_errors=True)
+
+    def build(tmp: Path) -> None:
+        if scen.network.net_file is None:
+            rm = _build_generated(scen, binary, tmp, key)
+        else:
+            rm = _build_user(scen, tmp, key)
+        _write_meta(tmp, rm)
+
+    _atomic_dir(folder, build)
+    return _load_meta(folder)
