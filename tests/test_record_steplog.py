@@ -107,3 +107,19 @@ def test_plan_with_lead_positions_only(tmp_path):
     (speed,), = [r for c in chunks if c.entity_path == "/plan/speed" and not c.is_static
                  for r in c.to_record_batch().column("LineStrips2D:strips").to_pylist()]
     assert len(speed) == 3
+
+
+def test_a_plan_kept_between_solves_is_logged_once(tmp_path):
+    path = tmp_path / "keep.rrd"
+    plan_a = {"time_s": np.array([0.0, 1.0]), "position_m": np.array([0.0, 10.0]), "speed_mps": np.array([10.0, 10.0])}
+    plan_b = {"time_s": np.array([1.0, 2.0]), "position_m": np.array([10.0, 20.0]), "speed_mps": np.array([10.0, 10.0])}
+    with SimLogger(path) as log:
+        log.start({"controller": "eco"})
+        for k in range(20):
+            plan = dict(plan_a if k < 10 else plan_b)  # a fresh dict each step, same arrays
+            log.step(0.1 * k, k, plant={"speed_mps": 10.0}, command={"target_speed_mps": 10.0, "plan": plan})
+        log.finish({})
+    chunks = RrdReader(path).stream().to_chunks()
+    rows = [r for c in chunks if c.entity_path == "/plan/position" and not c.is_static
+            for r in c.to_record_batch().column("LineStrips2D:strips").to_pylist()]
+    assert len(rows) == 2 and rows[1][0][0] == [1.0, -10.0]

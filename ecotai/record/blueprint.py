@@ -10,6 +10,7 @@ Entity paths used by :class:`ecotai.record.steplog.SimLogger` (and ``ecotai cycl
   signal's position, logged only while red: the red bars of the time-space view)
 - ``plan/speed/*`` and ``plan/position/*``: line strips in (time [s], −value)
   coordinates — Rerun's 2-D y axis points down, so values are negated to draw upward
+- ``powertrain/*`` (``ecotai cycle --record``: fuel, engine/BSG torque, gear, battery power)
 - ``solver/solve_ms``, ``dp/cost_to_go`` (tensor, with ``--log-dp``), ``events``
   (text log), ``run/settings`` and ``run/summary`` (static JSON text)
 """
@@ -34,6 +35,7 @@ def default_blueprint() -> rrb.Blueprint:
             _series("torque", "/ego/engine_torque_nm", "/ego/bsg_torque_nm"),
             _series("gear / engine speed", "/ego/gear", "/ego/engine_speed_rpm"),
             _series("solver", "/solver/**"),
+            _series("powertrain", "/powertrain/**"),
         ),
     )
     right = rrb.Vertical(

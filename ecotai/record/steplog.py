@@ -94,6 +94,7 @@ class SimLogger:
         self._signals: dict[str, float] = {}  # id -> position [m]
         self._steps = 0
         self._started = False
+        self._last_plan: tuple | None = None
 
     @property
     def path(self) -> Path:
@@ -214,7 +215,10 @@ class SimLogger:
 
         plan = _get(command, "plan")
         if plan is not None and self._steps % self.plan_every == 0:
-            self._log_plan(t, plan, lead_pos, lead_speed)
+            sig = self._plan_signature(plan)
+            if sig is None or sig != self._last_plan:  # a plan kept between solves is logged once
+                self._log_plan(t, plan, lead_pos, lead_speed)
+                self._last_plan = sig
         if self.log_dp and plan is not None and self._steps % self.dp_every == 0:
             ctg = _get(plan, "cost_to_go")
             if ctg is not None:
@@ -236,6 +240,20 @@ class SimLogger:
                 self._declare_signal(sid, pos)
             out.append((sid, self._signals.get(sid, pos), _get(s, "state")))
         return out
+
+    @staticmethod
+    def _plan_signature(plan: Any) -> tuple | None:
+        """Length, first and last value of each plan array (None: lead not given in absolute time)."""
+        if _get(plan, "lead_time_s") is None and _get(plan, "lead_speed_mps") is not None:
+            return None  # default lead times follow t_s: log every step
+        sig = []
+        for key in ("time_s", "position_m", "speed_mps", "lead_time_s", "lead_position_m"):
+            a = _get(plan, key)
+            if a is None or len(a) == 0:
+                sig.append(None)
+            else:
+                sig.append((len(a), float(a[0]), float(a[-1])))
+        return tuple(sig)
 
     def _log_plan(self, t: float, plan: Any, lead_pos: float | None, lead_speed: float | None) -> None:
         empty = np.zeros((0, 2))
