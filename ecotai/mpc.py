@@ -61,6 +61,8 @@ class MpcSettings:
     """Below this speed the ego counts as standing [m/s]."""
     radar_range_m: float = param(250.0, "m", low=10.0, high=1000.0)
     """Radar range [m]; the gap's upper bound when ``keep_lead_in_range``."""
+    gap_margin_m: float = param(1.0, "m", low=0.0, high=20.0)
+    """Planned gaps keep this much more than the safe-gap rule (tracking margin over d0) [m]."""
     keep_lead_in_range: bool = param(False)
     """Bound the planned gap by the radar range (off: a plan may stop at a red while the
     predicted lead drives on out of range)."""
@@ -184,8 +186,9 @@ class ShortTermMpc:
 
     def build(self, now_s: float, x_m: float, v_mps: float, soc: float,
               signals: list[SignalInfo], lead: LeadForecast | None,
-              served_stops: tuple[int, ...]) -> tuple[ShortTermProblem, dict] | None:
-        """The short-term problem at (x, v, soc, now); None when the route end is reached.
+              served_stops: tuple[int, ...]) -> tuple[ShortTermProblem, dict] | str | None:
+        """The short-term problem at (x, v, soc, now); None when the route end is reached,
+        "blocked" when a stopped (predicted) lead leaves no stage to drive.
 
         Returns (problem, meta) with meta = {k_global, t_offset_s, i0, soc0, ...}.
         """
@@ -209,6 +212,36 @@ class ShortTermMpc:
         v0 = 0.0 if standing else v_mps
         i0 = int(np.clip(round(v0 / g.dv), 0, nv - 1))
         kN = min(k_first + ms.horizon_stages - (0 if starts_at_boundary else 1), Ng)
+        # lead arrays from now (lead_t0_s = -t_off in horizon time)
+        lead_kw: dict = {"has_lead": False}
+        lt_abs = lp = None
+        if lead is not None:
+            span = t_off + self.t_grid[-1]
+            n = int(math.ceil(span / lead.pred_dt_s)) + 1
+            pred = np.clip(np.asarray(lead.pred_speed_mps, float), 0.0, None)
+            if pred.size == 0 or not np.all(np.isfinite(pred)):
+                pred = np.array([max(lead.speed_mps, 0.0)])
+            vs = np.empty(n)
+            vs[0] = max(lead.speed_mps, 0.0)
+            m = min(n - 1, pred.size)
+            vs[1:m + 1] = pred[:m]
+            vs[m + 1:] = pred[-1]
+            lp = lead.position_m + np.concatenate(
+                [[0.0], np.cumsum(0.5 * (vs[1:] + vs[:-1]) * lead.pred_dt_s)])
+            lt_abs = now_s + lead.pred_dt_s * np.arange(n)
+            lead_kw = dict(has_lead=True, lead_t0_s=-t_off, lead_dt_s=lead.pred_dt_s,
+                           lead_position_m=lp, lead_speed_mps=vs, d0_m=self.gap.d0_m + ms.gap_margin_m,
+                           t_gap_s=self.gap.time_gap_s, a_max_mps2=self.gap.accel_mps2,
+                           b_max_mps2=self.gap.decel_mps2,
+                           gap_max_m=ms.radar_range_m if ms.keep_lead_in_range else math.inf)
+        if lp is not None:
+            # a predicted lead that stops blocks the route: the horizon ends where the
+            # ego can still arrive within the time grid (behind the lead's final position)
+            reach = lp[-1] - self.gap.d0_m - ms.gap_margin_m - 0.5
+            k_reach = int(np.searchsorted(pos, reach, side="right") - 1)
+            kN = min(kN, k_reach)
+        if kN < k_first + (1 if starts_at_boundary else 0):
+            return "blocked"
         gk = np.arange(k_first, kN + 1)  # global boundaries in the horizon (after the first)
         if starts_at_boundary:
             bpos = pos[gk]
@@ -272,28 +305,6 @@ class ShortTermMpc:
                     wst[k, n], wen[k, n] = a, b
             else:
                 wst[k, 0], wen[k, 0] = -math.inf, math.inf
-        # lead arrays from now (lead_t0_s = -t_off in horizon time)
-        lead_kw: dict = {"has_lead": False}
-        lt_abs = lp = None
-        if lead is not None:
-            span = t_off + self.t_grid[-1]
-            n = int(math.ceil(span / lead.pred_dt_s)) + 1
-            pred = np.clip(np.asarray(lead.pred_speed_mps, float), 0.0, None)
-            if pred.size == 0 or not np.all(np.isfinite(pred)):
-                pred = np.array([max(lead.speed_mps, 0.0)])
-            vs = np.empty(n)
-            vs[0] = max(lead.speed_mps, 0.0)
-            m = min(n - 1, pred.size)
-            vs[1:m + 1] = pred[:m]
-            vs[m + 1:] = pred[-1]
-            lp = lead.position_m + np.concatenate(
-                [[0.0], np.cumsum(0.5 * (vs[1:] + vs[:-1]) * lead.pred_dt_s)])
-            lt_abs = now_s + lead.pred_dt_s * np.arange(n)
-            lead_kw = dict(has_lead=True, lead_t0_s=-t_off, lead_dt_s=lead.pred_dt_s,
-                           lead_position_m=lp, lead_speed_mps=vs, d0_m=self.gap.d0_m,
-                           t_gap_s=self.gap.time_gap_s, a_max_mps2=self.gap.accel_mps2,
-                           b_max_mps2=self.gap.decel_mps2,
-                           gap_max_m=ms.radar_range_m if ms.keep_lead_in_range else math.inf)
         soc0 = float(np.clip(soc, g.soc_grid[0], g.soc_grid[-1]))
         prob = ShortTermProblem(
             v_grid=g.v_grid, soc_grid=g.soc_grid, t_grid=self.t_grid, offset_min=int(g.offset_min),
@@ -329,6 +340,14 @@ class ShortTermMpc:
         built = self.build(now_s, x_m, v_mps, soc, signals, lead, served_stops)
         if built is None:
             return None
+        if isinstance(built, str):  # blocked by a stopped lead: stand still if standing
+            ok = v_mps < self.mpc.stopped_mps
+            ms_ = (time.perf_counter() - t0) * 1e3
+            return MpcPlan(feasible=ok, position_m=np.array([x_m, x_m]),
+                           time_s=np.array([now_s, now_s + self.mpc.control_period_s]),
+                           depart_s=np.array([now_s, now_s + self.mpc.control_period_s]),
+                           speed_mps=np.zeros(2), soc=np.array([soc, soc]), bsg_torque_nm=np.zeros(2),
+                           solve_ms=0.0, build_ms=ms_, cost=float("nan"), waits=0)
         prob, meta = built
         t1 = time.perf_counter()
         J, _ = self.solve_problem(prob)

@@ -46,6 +46,8 @@ class SafetyParams:
     """Strongest deceleration the fallback commands [m/s^2]."""
     stoppable_decel_mps2: float = param(4.0, "m/s^2", low=0.5, high=10.0)
     """A red/yellow stop line is an obstacle only if stopping needs less than this [m/s^2]."""
+    lead_gap_margin_m: float = param(1.5, "m", low=0.0, high=20.0)
+    """The fallback's standstill gap to the lead is d0 plus this [m]."""
     line_gap_m: float = param(1.0, "m", low=0.0, high=10.0)
     """Standstill distance kept to a stop line [m]."""
     idm_delta: float = param(4.0, "-", low=1.0, high=10.0)
@@ -93,10 +95,10 @@ class SafetyLayer:
         p, g = self.params, self.gap
         v = max(obs.speed_mps, 0.0)
         v_des = max(obs.speed_limit_mps, 0.1)
-        accels = [idm_accel(v, v_des, None, 0.0, g, g.d0_m, p.idm_delta)]
+        accels = [idm_accel(v, v_des, None, 0.0, g, 0.0, p.idm_delta)]
         if obs.lead is not None:
-            accels.append(idm_accel(v, v_des, obs.lead.gap_m, obs.lead.speed_mps, g, g.d0_m,
-                                    p.idm_delta))
+            accels.append(idm_accel(v, v_des, obs.lead.gap_m, obs.lead.speed_mps, g,
+                                    g.d0_m + p.lead_gap_margin_m, p.idm_delta))
         for sig in obs.signals:
             d = sig.position_m - obs.position_m
             if d <= 0 or sig.state == "G":

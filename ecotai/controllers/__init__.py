@@ -18,6 +18,7 @@ from ecotai.errors import ConfigError
 CONTROLLERS: dict[str, str] = {
     "baseline": "ecotai.controllers.baseline:BaselineController",
     "glosa": "ecotai.controllers.glosa:GlosaController",
+    "eco": "ecotai.controllers.eco:EcoController",
 }
 
 __all__ = ["CONTROLLERS", "Command", "Controller", "LeadObs", "Observation", "SignalObs", "SumoDriver",

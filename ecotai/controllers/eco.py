@@ -59,7 +59,7 @@ class EcoSettings:
     tp_s: float = param(5.0, "s", low=0.1, high=60.0)
     """Predictor horizon Tp [s]; beyond it the last predicted speed is held."""
     lookahead_s: float = param(0.5, "s", low=0.0, high=5.0)
-    """The target speed is the plan's speed this far ahead [s]."""
+    """The target speed is the plan's speed this far ahead, at least one call period [s]."""
     stop_approach_m: float = param(10.0, "m", low=1.0, high=50.0)
     """Within this distance of an unserved stop line the speed is capped by a stopping profile [m]."""
     stop_target_m: float = param(1.5, "m", low=0.0, high=5.0)
@@ -150,6 +150,8 @@ class EcoController:
         self.solve_ms = []
         self.fallbacks = 0
         self.in_fallback = False
+        self.last_call_t = -math.inf
+        self.call_dt = st.mpc.control_period_s
 
     def _make_predictor(self, scenario, departure_index: int):
         from ecotai.predictor.base import make_predictor
@@ -256,6 +258,11 @@ class EcoController:
         from ecotai.controllers.base import Command
 
         st = self.settings
+        # the period at which this controller is called (the sim's control period, or 0.1 s)
+        if math.isfinite(self.last_call_t) and obs.time_s > self.last_call_t:
+            self.call_dt = obs.time_s - self.last_call_t
+        self.last_call_t = obs.time_s
+        hold = max(self.call_dt, HISTORY_DT_S)
         self._update_history(obs)
         self._ensure_plan(obs.soc)
         zone = getattr(self.scenario, "stop_zone_m", 5.0)
@@ -289,7 +296,7 @@ class EcoController:
             reason = "no feasible plan"
         plan_dict = None
         if reason is not None:
-            ev = self.safety.fallback(obs, reason, HISTORY_DT_S, pend)
+            ev = self.safety.fallback(obs, reason, hold, pend)
             if not self.in_fallback or solve_ms is not None:
                 self.events.append(ev)
             self.in_fallback = True
@@ -301,13 +308,15 @@ class EcoController:
             if self.plan is None:  # at the route's end: hold the speed
                 target, bsg = min(obs.speed_mps, obs.speed_limit_mps), None
             else:
-                target = self.plan.speed_at(obs.time_s + st.lookahead_s)
+                target = self.plan.speed_at(obs.time_s + max(st.lookahead_s, hold))
                 bsg = self.plan.bsg_at(obs.time_s)
                 plan_dict = self._plan_dict(self.plan)
         if pend is not None:
+            # stopping profile to the stop sign, as the speed wanted one call period ahead
             d = pend - obs.position_m - st.stop_target_m
             if d < st.stop_approach_m:
-                target = min(target, math.sqrt(2 * st.problem.decel_max_mps2 * max(d, 0.0)))
+                b = st.problem.decel_max_mps2
+                target = min(target, max(0.0, math.sqrt(2 * b * max(d, 0.0)) - b * hold))
         return Command(target_speed_mps=float(max(target, 0.0)), bsg_torque_nm=bsg, fallback=fb,
                        solve_ms=solve_ms, plan=plan_dict)
 
