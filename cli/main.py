@@ -20,6 +20,8 @@ from ecotai.errors import EcotaiError
 COMMANDS: dict[str, str] = {
     "predictor": "ecotai.cli.predictor:predictor",
     "review": "ecotai.cli.review:review",
+    "scenario": "ecotai.cli.scenario:scenario",
+    "simulate": "ecotai.cli.simulate:simulate",
 }
 
 

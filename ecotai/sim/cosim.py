@@ -150,7 +150,7 @@ def run_simulation(scenario: Scenario, controller, departure_index: int = 0, rec
                     from tqdm import tqdm
 
                     bar = tqdm(total=round(scenario.length_m), unit="m", desc=f"{controller.name} dep {departure_index}",
-                               leave=False)
+                               leave=False, mininterval=1.0)
                 _loop(ls, trip, controller, plant, st0, ego_noise, sumo_driven, mon, lead_mon, log, tr, info,
                       t_now, t_start_wall, wall_limit_s, bar)
                 t_now = info["t_end"]
@@ -217,6 +217,7 @@ def _loop(ls, trip, controller, plant, st0, ego_noise, sumo_driven, mon, lead_mo
     lead = trip.lead_state(ls)
     cmd = None
     obs = None
+    sumo_prev = read_vehicle(ls, rm, S.EGO_ID, scen.ego_length_m)
     k = 0
     tls = [(sig, rm.tls_ids[sig.id], rm.tls_link_index[sig.id]) for sig in scen.signals]
     while True:
@@ -240,8 +241,7 @@ def _loop(ls, trip, controller, plant, st0, ego_noise, sumo_driven, mon, lead_mo
             ls.simulationStep()
         else:
             st = plant.step(cmd.target_speed_mps, dt, scen.grade_at(st.position_m), cmd.bsg_torque_nm)
-            v_push = max(0.0, (st.position_m - prev_front) / dt)
-            ls.vehicle.setSpeed(S.EGO_ID, v_push)
+            ls.vehicle.setSpeed(S.EGO_ID, _push_speed(st, sumo_prev, dt))
             ls.simulationStep()
         t_prev, t_now = t_now, ls.simulation.getTime()
         arrived = S.EGO_ID in ls.simulation.getArrivedIDList()
@@ -256,6 +256,7 @@ def _loop(ls, trip, controller, plant, st0, ego_noise, sumo_driven, mon, lead_mo
             speed = ego_sumo.speed_mps if ego_sumo else st.speed_mps
         else:
             front, speed = st.position_m, st.speed_mps
+            sumo_prev = ego_sumo
             if ego_sumo is not None:
                 info["max_sumo_drift_m"] = max(info["max_sumo_drift_m"], abs(ego_sumo.front_m - front))
         info["n"] += 1
@@ -271,9 +272,8 @@ def _loop(ls, trip, controller, plant, st0, ego_noise, sumo_driven, mon, lead_mo
             if _state_char(ls.trafficlight.getRedYellowGreenState(tid)[idx]) != spat.signal_state(sig, t_prev):
                 info["spat_mismatches"] += 1
         _append(tr, t_now, front, speed, st, cmd, lead, gap, ego_sumo)
-        if bar is not None:
-            bar.n = min(round(front), bar.total)
-            bar.refresh() if k % 50 == 0 else None
+        if bar is not None and k % 10 == 0:
+            bar.update(max(0, min(round(front), bar.total) - bar.n))
         prev_front, prev_lead = front, lead
         k += 1
         if arrived or front >= scen.length_m:
@@ -289,6 +289,20 @@ def _loop(ls, trip, controller, plant, st0, ego_noise, sumo_driven, mon, lead_mo
             raise S.SimulationError(f"the ego vanished from SUMO at t={t_now:.1f} s ({front:.1f} m)")
     info["t_end"] = t_now
     info["last_state"] = st
+
+
+def _push_speed(st, sumo_prev: VehicleState | None, dt: float) -> float:
+    """Speed for SUMO's ego so that its ballistic step ends at the plant's position.
+
+    SUMO moves (v_old + v_new) / 2 * dt per step, as the plant integrates, so
+    this is the plant's speed; the correction only removes accumulated
+    round-off and is limited to +-0.5 m/s.
+    """
+    v = st.speed_mps
+    if sumo_prev is None:
+        return max(0.0, v)
+    want = 2.0 * (st.position_m - sumo_prev.front_m) / dt - sumo_prev.speed_mps
+    return max(0.0, min(max(want, v - 0.5), v + 0.5))
 
 
 def _append(tr, t, front, speed, st, cmd, lead, gap, ego_sumo) -> None:

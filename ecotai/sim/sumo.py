@@ -133,7 +133,7 @@ def sumo_session(rm: RouteMap, routes: Path, scen: Scenario, workdir: Path) -> I
         raise SimulationError("another SUMO simulation is already running in this process")
     log = workdir / "sumo.log"
     cmd = ["sumo", "-n", rm.net_file, "-a", rm.tls_file, "-r", str(routes),
-           "--step-length", f"{STEP_S}", "--begin", "0", "--seed", str(scen.seed),
+           "--step-length", f"{STEP_S}", "--step-method.ballistic", "true", "--begin", "0", "--seed", str(scen.seed),
            "--time-to-teleport", "-1", "--collision.action", "warn", "--collision.check-junctions", "true",
            "--collision.mingap-factor", "0", "--no-step-log", "true", "--no-warnings", "true",
            "--duration-log.disable", "true", "--default.speeddev", "0", "--error-log", str(log)]

@@ -1,0 +1,101 @@
+"""``ecotai simulate``: one closed-loop SUMO trip (or several departures) with a controller."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+from ecotai.cli.common import echo_json, parse_int_range
+
+DEFAULT_CONTROLLER = "baseline"
+"""Controller when --controller is not given."""
+DEFAULT_PREDICTOR: str | None = None
+"""Predictor passed to the controller when --predictor is not given (None: the controller's own)."""
+RECORD_BY_DEFAULT = False
+"""Write a recording to recordings/<scenario>-<controller>-<predictor>-<departure>.rrd without --record."""
+
+SUMMARY_LINES = (
+    ("fuel_g", "fuel", "g", "{:.1f}"), ("travel_time_s", "travel time", "s", "{:.1f}"),
+    ("distance_m", "distance", "m", "{:.0f}"), ("fuel_l_per_100km", "fuel", "L/100 km", "{:.2f}"),
+    ("soc_start", "SoC start", "", "{:.3f}"), ("soc_end", "SoC end", "", "{:.3f}"),
+    ("collisions", "collisions", "", "{}"), ("red_light_violations", "red-light violations", "", "{}"),
+    ("stop_sign_violations", "stop-sign violations", "", "{}"), ("min_gap_m", "min gap", "m", "{:.2f}"),
+    ("min_time_headway_s", "min time headway", "s", "{:.2f}"), ("fallbacks", "fallbacks", "", "{}"),
+)
+
+
+def default_record_path(scenario: str, controller: str, predictor: str | None, departure: int) -> Path:
+    """recordings/<scenario>-<controller>-<predictor>-<departure>.rrd."""
+    from ecotai.paths import recordings_dir
+
+    return recordings_dir() / f"{scenario}-{controller}-{predictor or 'none'}-{departure}.rrd"
+
+
+def _print_summary(s: dict) -> None:
+    click.echo(f"{s['scenario']} departure {s['departure']} ({s['depart_time_s']:g} s), controller {s['controller']}"
+               + (f" + {s['predictor']}" if s.get("predictor") else "") + f": {s['status']}")
+    for key, label, unit, fmt in SUMMARY_LINES:
+        v = s.get(key)
+        text = "-" if v is None else fmt.format(v)
+        click.echo(f"  {label:22s} {text} {unit}".rstrip())
+
+
+@click.command("simulate")
+@click.option("--scenario", "scenario_name", default="route19", show_default=True,
+              help="Shipped scenario name or TOML file.")
+@click.option("--controller", default=DEFAULT_CONTROLLER, show_default=True,
+              help="Controller: baseline (human-like SUMO driver), glosa (SUMO's GLOSA device), or a registered one.")
+@click.option("--predictor", default=DEFAULT_PREDICTOR, help="Lead-speed predictor for controllers that take one.")
+@click.option("--departure", default="0", show_default=True, help="Departure index, or a list/range like 0-4.")
+@click.option("--record", "record", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Write a Rerun recording (.rrd) here (one departure only).")
+@click.option("--no-record", is_flag=True, help="Do not write a recording even where one is the default.")
+@click.option("--wall-limit", type=click.FloatRange(min=1.0), default=900.0, show_default=True,
+              help="Stop a trip after this many wall-clock seconds.")
+@click.option("--json", "as_json", is_flag=True, help="Print the summary (a list for several departures) as JSON.")
+def simulate(scenario_name: str, controller: str, predictor: str | None, departure: str, record: Path | None,
+             no_record: bool, wall_limit: float, as_json: bool) -> None:
+    """Drive the ego behind the human-driven lead car through a SUMO scenario.
+
+    Prints fuel, travel time, SoC and the safety monitors (collisions, red-light
+    and stop-sign violations, minimum gap and headway).
+
+    \b
+    Example:
+      ecotai simulate --scenario route19 --controller baseline --departure 0
+      ecotai simulate --controller glosa --departure 2 --json
+      ecotai simulate --controller baseline --departure 0-4 --json
+      ecotai simulate --controller baseline --record recordings/base0.rrd
+    """
+    from ecotai.controllers import make_controller
+    from ecotai.errors import ConfigError
+    from ecotai.scenario import load_scenario
+    from ecotai.sim import build_network, run_simulation
+
+    scen = load_scenario(scenario_name)
+    deps = parse_int_range(departure, "--departure")
+    for d in deps:
+        scen.departure_s(d)  # validates the index
+    if record is not None and len(deps) > 1:
+        raise ConfigError("--record", "path", "one recording per run", "use one --departure with --record")
+    options = {} if predictor is None else {"predictor": predictor}
+    rm = build_network(scen)
+    out = []
+    for d in deps:
+        ctrl = make_controller(controller, **options)
+        path = record
+        if path is None and RECORD_BY_DEFAULT and not no_record:
+            path = default_record_path(scen.name, ctrl.name, getattr(ctrl, "predictor", None), d)
+        if no_record:
+            path = None
+        res = run_simulation(scen, ctrl, d, recorder=path, progress=True, wall_limit_s=wall_limit, network=rm)
+        summary = dict(res.summary)
+        if path is not None:
+            summary["recording"] = str(path)
+        out.append(summary)
+        if not as_json:
+            _print_summary(summary)
+            if path is not None:
+                click.echo(f"  recording              {path}")
+    if as_json:
+        echo_json(out[0] if len(out) == 1 else out)
