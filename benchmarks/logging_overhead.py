@@ -1,12 +1,16 @@
 """How much Rerun logging costs: per-step SimLogger time, and a real run with and without it.
 
 Prints JSON. ``synthetic``: SimLogger.step with a realistic payload (plant state,
-lead, 5 signals, a 40-boundary plan and a 50-point lead prediction; optionally the
-cost-to-go slice) for ``--steps`` steps, timed against the same loop without
-logging. ``simulation`` (with ``--sim``): the same co-simulation run twice — without a
-recorder and with one — its wall times and the overhead fraction (target <= 0.10).
+lead, 5 signals, a 40-boundary plan re-solved every 10 steps and a 50-point lead
+prediction; optionally the cost-to-go slice) for ``--steps`` steps: ms per step.
+``simulation`` (with ``--sim``): a real co-simulation run with a recorder; the wall
+time spent inside the logger's calls (rerun import and file opening included) over
+the run's wall time, plus ``import rerun`` timed in a fresh process, is
+``overhead_frac_direct`` (target <= 0.10); paired runs without
+a recorder give ``overhead_frac_paired`` too (noisy on a shared machine).
 
     python benchmarks/logging_overhead.py --steps 3000
+    python benchmarks/logging_overhead.py --sim --controller baseline
     python benchmarks/logging_overhead.py --sim --controller eco --predictor cv
 """
 
@@ -15,6 +19,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import subprocess
 import sys
 import tempfile
 import time
@@ -65,34 +70,81 @@ def synthetic(steps: int, log_dp: bool) -> dict:
             "step_ms_mean": (t2 - t1) / steps * 1e3, "total_s": t3 - t0, "file_mb": size / 2**20}
 
 
-def simulation(args) -> dict:
-    try:
-        from ecotai.cli.simulate import make_controller  # noqa: F401  (optional helper)
+def _timed_logger_class():
+    """A SimLogger whose every call adds its wall time to ``spent_s`` (direct measurement)."""
+    from ecotai.record import SimLogger
 
-        from ecotai.record import SimLogger
+    class TimedSimLogger(SimLogger):
+        spent_s = 0.0
+
+        def _timed(name):  # noqa: N805 - a decorator factory inside the class body
+            def wrapper(self, *a, **kw):
+                t0 = time.perf_counter()
+                try:
+                    return getattr(SimLogger, name)(self, *a, **kw)
+                finally:
+                    TimedSimLogger.spent_s += time.perf_counter() - t0
+            return wrapper
+
+        start = _timed("start")
+        step = _timed("step")
+        event = _timed("event")
+        finish = _timed("finish")
+        close = _timed("close")
+
+    return TimedSimLogger
+
+
+def simulation(args) -> dict:
+    """Time real co-simulation runs: logging's own time, and paired runs with/without it."""
+    try:
+        from ecotai.controllers import make_controller
         from ecotai.scenario import load_scenario
         from ecotai.sim import run_simulation
     except Exception as exc:  # the co-simulation is another part; report, do not fail
         return {"skipped": f"co-simulation not importable: {type(exc).__name__}: {exc}"}
     scenario = load_scenario(args.scenario)
+    opts = {"predictor": args.predictor} if args.controller == "eco" else {}
 
-    def once(record: bool) -> tuple[float, dict]:
-        from ecotai.cli.simulate import make_controller
-
-        ctrl = make_controller(args.controller, args.predictor, scenario)
+    def once(record: bool) -> tuple[float, float, dict]:
+        ctrl = make_controller(args.controller, **opts)
         with tempfile.TemporaryDirectory() as tmp:
-            rec = SimLogger(Path(tmp) / "run.rrd") if record else None
             t0 = time.perf_counter()
+            rec = None
+            if record:
+                cls = _timed_logger_class()  # first use imports rerun: counted as logging
+                cls.spent_s = 0.0
+                rec = cls(Path(tmp) / "run.rrd")
+                cls.spent_s += time.perf_counter() - t0
             res = run_simulation(scenario, ctrl, args.departure, recorder=rec)
-            dt = time.perf_counter() - t0
-        return dt, res.summary
+            wall = time.perf_counter() - t0
+            spent = type(rec).spent_s if record else 0.0
+        return wall, spent, res.summary
 
-    base_s, summary = once(False)
-    rec_s, _ = once(True)
-    return {"scenario": args.scenario, "controller": args.controller, "predictor": args.predictor,
-            "departure": args.departure, "wall_s_without": base_s, "wall_s_with": rec_s,
-            "overhead_frac": (rec_s - base_s) / base_s, "within_10pct": rec_s <= 1.1 * base_s,
-            "travel_time_s": summary.get("travel_time_s")}
+    once(False)  # warm-up: network build/cache, kernel compilation
+    import_s = _rerun_import_s()
+    runs = []
+    for _ in range(args.repeats):
+        w0, _, summary = once(False)
+        w1, spent, _ = once(True)
+        runs.append({"wall_s_without": w0, "wall_s_with": w1, "logging_s": spent})
+    spent = float(np.median([r["logging_s"] for r in runs]))
+    wall = float(np.median([r["wall_s_with"] for r in runs]))
+    base = float(np.median([r["wall_s_without"] for r in runs]))
+    return {"scenario": args.scenario, "controller": args.controller,
+            "predictor": args.predictor if opts else None, "departure": args.departure,
+            "control_steps": summary.get("control_steps"), "travel_time_s": summary.get("travel_time_s"),
+            "runs": runs, "logging_s_median": spent, "wall_s_with_median": wall, "wall_s_without_median": base,
+            "rerun_import_s": import_s, "overhead_frac_direct": (spent + import_s) / wall,
+            "overhead_frac_paired": (wall - base) / base, "within_10pct": (spent + import_s) / wall <= 0.10}
+
+
+def _rerun_import_s() -> float:
+    """Wall time of ``import rerun`` in a fresh process that has already imported the simulation."""
+    code = ("import time, ecotai.sim.cosim, ecotai.controllers; t = time.perf_counter(); "
+            "import ecotai.record.steplog; print(time.perf_counter() - t)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    return float(out.stdout.strip().splitlines()[-1])
 
 
 def main() -> None:
@@ -104,6 +156,7 @@ def main() -> None:
     ap.add_argument("--controller", default="eco")
     ap.add_argument("--predictor", default="cv")
     ap.add_argument("--departure", type=int, default=0)
+    ap.add_argument("--repeats", type=int, default=2, help="paired runs with/without logging (default 2)")
     args = ap.parse_args()
     out = {"cpu_count": os.cpu_count(), "python": sys.version.split()[0],
            "synthetic": synthetic(args.steps, args.log_dp)}

@@ -113,7 +113,7 @@ class Recorder:
         *,
         application_id: str = "ecotai",
         blueprint: Any = None,
-        flush_tick_s: float = 0.5,
+        flush_tick_s: float = 1.0,
         max_pending: int = 20000,
     ) -> None:
         self.path = Path(path)
