@@ -1,0 +1,43 @@
+"""PI speed-tracking driver: target speed -> acceleration command.
+
+``a_cmd = a_ff + kp e + ki integral(e)``, with the tracking error
+``e = (previous target) - speed`` (the speed the vehicle should have now) and
+the feed-forward ``a_ff = (target - previous target) / dt``, the target's own
+rate of change. With ideal tracking the error stays zero and the command is
+exactly the target's acceleration. The integrator stops while the command
+saturates (anti-windup).
+"""
+
+from __future__ import annotations
+
+from ecotai.vehicle.params import DriverParams
+
+
+class PiDriver:
+    """Stateful PI driver with feed-forward and anti-windup."""
+
+    def __init__(self, params: DriverParams):
+        self.params = params
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the integral and the previous target."""
+        self.integral_mps = 0.0
+        self.prev_target_mps: float | None = None
+
+    def command(self, target_speed_mps: float, speed_mps: float, dt_s: float) -> float:
+        """Acceleration command for the next ``dt_s`` [m/s^2] (unbounded above, brakes below)."""
+        p = self.params
+        prev = target_speed_mps if self.prev_target_mps is None else self.prev_target_mps
+        ff = (target_speed_mps - prev) / dt_s if p.feedforward else 0.0
+        err = (prev if p.feedforward else target_speed_mps) - speed_mps
+        a = ff + p.kp_per_s * err + p.ki_per_s2 * (self.integral_mps + err * dt_s)
+        self.prev_target_mps = target_speed_mps
+        self._pending = err * dt_s
+        return max(a, -p.max_brake_decel_mps2)
+
+    def feedback(self, saturated: bool) -> None:
+        """Integrate the last error unless the powertrain could not follow the command."""
+        if not saturated:
+            self.integral_mps += getattr(self, "_pending", 0.0)
+        self._pending = 0.0

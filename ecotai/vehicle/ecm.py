@@ -1,0 +1,111 @@
+"""Baseline energy management: a production-like rule-based torque split.
+
+Rules, in order (all vectorized over a ``powertrain.Demand``):
+
+1. *Regenerative braking*: on overrun with the converter locked the engine is
+   dragged with fuel cut off; the BSG generates the braking torque beyond the
+   engine's friction, within its own, the battery's and the SoC limits.
+2. *Torque assist*: above ``assist_load`` x full-load torque the BSG supplies
+   the excess (while SoC > soc_min + margin).
+3. *Charge sustaining*: otherwise a load-point shift generates
+   ``charge_gain x (target - SoC)`` plus the auxiliary power's equivalent,
+   capped, and only while the engine stays below ``charge_max_load``; above
+   the target the same rule gives a small assist (discharge).
+4. Start-stop and fuel cut-off live in the powertrain states (``powertrain``).
+
+Any request (the rules', or an external command such as the MPC's) passes
+through ``clip_bsg_torque``: BSG torque/speed limits, battery power limits,
+SoC window (no charging above soc_max; below soc_min no assist and at least
+the auxiliary load generated), and never more assist than the traction demand.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ecotai.vehicle import battery
+from ecotai.vehicle.engine import RPM_TO_RADPS
+from ecotai.vehicle.params import VehicleParams
+from ecotai.vehicle.powertrain import Demand, aux_battery_power_w
+
+
+def _max_torque_for_power(params: VehicleParams, n_e, p_limit_w, sign: float, t_cap) -> np.ndarray:
+    """Largest |crank torque| <= t_cap (direction ``sign``) whose bus power respects ``p_limit_w``.
+
+    The BSG's electrical power is quadratic in its shaft torque (see ``bsg``),
+    so the limit is a root of ``k_c T^2 + w T + L_0 = P_avail``.
+    """
+    b = params.bsg
+    w = np.asarray(n_e, dtype=float) * b.belt_ratio * RPM_TO_RADPS
+    l0 = b.iron_loss_w_per_radps * w + b.windage_loss_w_per_radps2 * w ** 2 + b.inverter_loss_w
+    p_avail = p_limit_w - aux_battery_power_w(params)
+    kc = max(b.copper_loss_w_per_nm2, 1e-12)
+    if sign > 0:
+        disc = w * w + 4.0 * kc * (p_avail - l0)
+        ts = np.where(disc >= 0, (-w + np.sqrt(np.maximum(disc, 0.0))) / (2.0 * kc), 0.0)
+        ts = np.where(p_avail - l0 >= 0, np.maximum(ts, 0.0), 0.0)
+        t_lim = ts * b.belt_ratio * b.belt_efficiency
+    else:
+        disc = w * w - 4.0 * kc * (l0 - p_avail)
+        ts = np.where(disc >= 0, (-w + np.sqrt(np.maximum(disc, 0.0))) / (2.0 * kc), -np.inf)
+        t_lim = -ts * b.belt_ratio / b.belt_efficiency
+    return np.minimum(np.asarray(t_cap, dtype=float), t_lim)
+
+
+def clip_bsg_torque(params: VehicleParams, d: Demand, soc, torque_nm) -> np.ndarray:
+    """Clip a requested crank BSG torque to every limit (see module doc) [N m]."""
+    t = np.asarray(torque_nm, dtype=float)
+    if not params.bsg.enabled:
+        return np.zeros(np.broadcast_shapes(t.shape, d.engine_speed_rpm.shape))
+    bat = params.battery
+    soc = np.asarray(soc, dtype=float)
+    n_e = d.engine_speed_rpm
+    mot = np.where(soc > bat.soc_min, d.bsg_motoring_limit_nm, 0.0)
+    gen = np.where(soc < bat.soc_max, d.bsg_generating_limit_nm, 0.0)
+    # Never assist beyond the traction demand plus what the engine can absorb on fuel cut.
+    mot = np.minimum(mot, np.maximum(d.input_torque_nm + d.friction_nm, 0.0))
+    mot = _max_torque_for_power(params, n_e, bat.max_discharge_power_kw * 1e3, 1.0, mot)
+    gen = _max_torque_for_power(params, n_e, -bat.max_charge_power_kw * 1e3, -1.0, gen)
+    # Below soc_min the BSG must at least carry the auxiliary load.
+    w = np.maximum(n_e * RPM_TO_RADPS, 1e-6)
+    floor = np.minimum(aux_battery_power_w(params) / (0.85 * w), gen)
+    mot = np.where(soc < bat.soc_min, -floor, mot)
+    return np.where(n_e > 0, np.clip(t, -gen, mot), 0.0)
+
+
+class BaselineEcm:
+    """The production-like rule-based ECM (the fuel-economy baseline)."""
+
+    name = "baseline"
+
+    def split(self, params: VehicleParams, d: Demand, soc) -> np.ndarray:
+        """Crank BSG torque chosen by the rules, already clipped to all limits [N m]."""
+        if not params.bsg.enabled:
+            return np.zeros_like(d.engine_speed_rpm)
+        p = params.ecm
+        soc = np.asarray(soc, dtype=float)
+        t_dem = d.input_torque_nm
+        n_e = d.engine_speed_rpm
+        w = np.maximum(n_e * RPM_TO_RADPS, 1e-6)
+        # 1. regen on locked overrun, beyond the engine's own drag.
+        regen = -np.maximum(-t_dem - d.friction_nm, 0.0) if p.regen else np.zeros_like(t_dem)
+        overrun = d.locked & (t_dem <= 0)
+        # 2. assist at high load.
+        assist_thr = p.assist_load * d.full_load_nm
+        assist = np.where(soc > params.battery.soc_min + p.assist_soc_margin,
+                          np.maximum(t_dem - assist_thr, 0.0), 0.0)
+        # 3. charge sustaining (load-point shift, or mild assist above target).
+        aux_eq = aux_battery_power_w(params) / (0.85 * w)
+        cs = p.charge_gain_nm * (p.soc_target - soc) + aux_eq
+        cs = np.clip(cs, -p.max_charge_torque_nm, p.max_charge_torque_nm)
+        head = np.maximum(p.charge_max_load * d.full_load_nm - t_dem, 0.0)
+        charge = np.where(cs > 0, -np.minimum(cs, head), np.minimum(-cs, np.maximum(t_dem, 0.0)))
+        traction = d.coupled & (t_dem > 0)
+        t = np.where(overrun, regen, np.where(traction, np.where(assist > 0, assist, charge), 0.0))
+        return clip_bsg_torque(params, d, soc, t)
+
+
+def soc_after(params: VehicleParams, soc, power_w, dt_s) -> np.ndarray:
+    """SoC after ``dt_s`` at terminal power ``power_w`` (helper for the plant) [-]."""
+    ds, _ = battery.dsoc(params.battery, soc, power_w, dt_s)
+    return np.asarray(soc) + ds

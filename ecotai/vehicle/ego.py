@@ -1,0 +1,66 @@
+"""The ego vehicle: PI driver -> ECM torque split -> forward plant."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ecotai.vehicle import road_load
+from ecotai.vehicle.driver import PiDriver
+from ecotai.vehicle.ecm import BaselineEcm
+from ecotai.vehicle.params import VehicleParams
+from ecotai.vehicle.plant import ForwardPlant, PlantState
+from ecotai.vehicle.quasistatic import max_traction_force_n
+
+
+class EgoVehicle:
+    """Driver, ECM and forward plant of the automated car.
+
+    ``step(target_speed_mps, dt_s, grade, bsg_torque_nm)`` tracks the target
+    speed (the speed wanted at the end of the step); ``bsg_torque_nm`` (crank,
+    + assist / - generating), when given, replaces the ECM's split and is
+    clipped to the BSG and battery limits.
+    """
+
+    def __init__(self, params: VehicleParams, ecm=None):
+        self.params = params
+        self.ecm = BaselineEcm() if ecm is None else ecm
+        self.driver = PiDriver(params.driver)
+        self.plant = ForwardPlant(params)
+        self.reset()
+
+    def reset(self, speed_mps: float = 0.0, soc: float | None = None, position_m: float = 0.0) -> PlantState:
+        """Initial state (SoC defaults to the battery's ``soc_initial``)."""
+        self.driver.reset()
+        return self.plant.reset(speed_mps, soc, position_m)
+
+    @property
+    def state(self) -> PlantState:
+        """The latest plant state."""
+        return self.plant.state
+
+    def step(self, target_speed_mps: float, dt_s: float, grade: float = 0.0,
+             bsg_torque_nm: float | None = None) -> PlantState:
+        """Advance ``dt_s`` seconds toward ``target_speed_mps``."""
+        if not dt_s > 0:
+            raise ValueError("dt_s must be positive")
+        a_cmd = self.driver.command(float(target_speed_mps), self.plant.speed_mps, dt_s)
+        st = self.plant.step(a_cmd, dt_s, grade, self.ecm, bsg_torque_nm)
+        self.driver.feedback(saturated=st.trace_miss)
+        return st
+
+    def max_accel_mps2(self, speed_mps, grade: float = 0.0) -> np.ndarray:
+        """Largest acceleration the powertrain can give at ``speed_mps`` (all gears, BSG assist) [m/s^2]."""
+        p = self.params
+        f = max_traction_force_n(p, speed_mps)
+        m_eff = p.body.mass_kg * p.body.rotating_inertia_factor
+        return (f - road_load.road_load_force_n(p.body, speed_mps, grade)) / m_eff
+
+    @property
+    def comfort_accel_mps2(self) -> float:
+        """Comfort acceleration limit [m/s^2]."""
+        return self.params.driver.comfort_accel_mps2
+
+    @property
+    def comfort_decel_mps2(self) -> float:
+        """Comfort deceleration limit (positive) [m/s^2]."""
+        return self.params.driver.comfort_decel_mps2
