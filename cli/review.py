@@ -68,7 +68,13 @@ def review(files: tuple[Path, ...], as_json: bool, plot_path: Path | None, open_
     from ecotai.cli.common import echo_json
 
     from ecotai.record.reader import read_recording
-    from ecotai.record.review import format_table, review_summary, solver_stats, traces
+    from ecotai.record.review import (
+        format_table,
+        review_summary,
+        solver_stats,
+        stop_sign_positions,
+        traces,
+    )
 
     if web and not open_viewer:
         raise click.UsageError("--web needs --open")
@@ -88,13 +94,15 @@ def review(files: tuple[Path, ...], as_json: bool, plot_path: Path | None, open_
 
         tr = [traces(d) for d in datas]
         title = Path(files[0]).name if len(files) == 1 else None
-        fig = run_figure([t[0] for t in tr], lead=tr[0][1], signals=tr[0][2], title=title)
+        fig = run_figure([t[0] for t in tr], lead=tr[0][1], signals=tr[0][2],
+                         stop_signs_m=stop_sign_positions(datas[0]), title=title)
         save_figure(fig, plot_path)
-        click.echo(f"wrote {plot_path}", err=True)
     if as_json:
         echo_json(summaries[0] if len(summaries) == 1 else summaries)
     else:
         names = [str(p) for p in files]
         click.echo(format_table(names, summaries, [solver_stats(d) for d in datas]))
+    if plot_path is not None:
+        click.echo(f"wrote {plot_path}", err=True)
     if open_viewer:
         _open_viewer(list(files), web)

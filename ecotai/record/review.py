@@ -176,3 +176,13 @@ def traces(data: RecordingData) -> tuple[RunTrace, LeadTrace | None, list[Signal
             if pos is not None:
                 signals.append(SignalPhases(sid, pos, red_intervals(s.time_s, s.values == 2.0)))
     return run, lead, signals
+
+
+def stop_sign_positions(data: RecordingData) -> list[float]:
+    """Route positions of the stop signs in ``run/settings["stop_signs"]`` [m]."""
+    out = []
+    for item in (data.settings or {}).get("stop_signs") or []:
+        pos = item.get("position_m") if isinstance(item, dict) else item
+        if isinstance(pos, (int, float)):
+            out.append(float(pos))
+    return out
