@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import sys
 from collections.abc import Iterator
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
@@ -38,7 +39,9 @@ class SimulationError(EcotaiError):
 def import_libsumo():
     """The ``libsumo`` module, or a clear error when it is missing."""
     try:
-        import libsumo
+        # libsumo prints a pyarrow version warning on stdout at import: keep stdout clean for --json
+        with contextlib.redirect_stdout(sys.stderr):
+            import libsumo
     except ImportError as exc:
         raise EcotaiError(f"libsumo is not installed ({exc}); `pip install libsumo eclipse-sumo`") from None
     return libsumo
