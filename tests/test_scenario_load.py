@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
-
 from ecotai.cli.main import cli
+
 from ecotai.errors import ConfigError
 from ecotai.scenario import MPH, load_scenario
 
