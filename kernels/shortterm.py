@@ -5,8 +5,8 @@ Two move kernels, same results:
 - ``chunk`` (CPU): the parallel loop runs over flattened (i, s, t-chunk)
   items; inside, the loops are o -> u -> t with everything that does not
   depend on t (next velocity, cost, SoC index and weight, time shift) hoisted
-  out of the innermost loop, which streams over contiguous t of J[k+1] and
-  of the output row (the accumulator, in L1).
+  out of the innermost loop, which streams over contiguous t of J[k+1] into
+  local accumulators (registers/stack, so LLVM vectorizes it).
 - ``point`` (GPU): one thread per state (i, s, t), best value in registers.
 
 Windows and the lead gap mask apply per state after the min over controls.
@@ -30,14 +30,18 @@ nd = ti.types.ndarray
 KERNELS = ("auto", "chunk", "point")
 
 
+#: Capacity of the chunk kernel's local accumulators (time points per work item).
+TB = 256
+
+
 @ti.kernel
-def _move_chunk(J: nd(ndim=4), pol: nd(ndim=4), k: ti.i32, prof: ti.i32, vmax_k: ti.i32,
+def _move_chunk(J: nd(ndim=2), pol: nd(ndim=2), nv: ti.i32, ns: ti.i32, k: ti.i32, prof: ti.i32, vmax_k: ti.i32,
                 vmax_k1: ti.i32, offset_min: ti.i32, cost: nd(ndim=4), s_lo: nd(ndim=4),
                 s_lo2: nd(ndim=4), s_w: nd(ndim=4), s_first: nd(ndim=4), s_stop: nd(ndim=4),
                 t_lo: nd(ndim=3), t_lo2: nd(ndim=3), t_w: nd(ndim=3), t_first: nd(ndim=3),
                 t_stop: nd(ndim=3), move_ok: nd(ndim=2), lead_ok: nd(ndim=3), big: float,
                 thresh: float, tchunk: ti.i32):
-    nv, ns, nt = J.shape[1], J.shape[2], J.shape[3]
+    nt = J.shape[1]
     no, nu = cost.shape[2], cost.shape[3]
     nch = (nt + tchunk - 1) // tchunk
     for item in range(nv * ns * nch):
@@ -46,9 +50,11 @@ def _move_chunk(J: nd(ndim=4), pol: nd(ndim=4), k: ti.i32, prof: ti.i32, vmax_k:
         s = r // nch
         ta = (r - s * nch) * tchunk
         tb = ti.min(ta + tchunk, nt)
-        for t in range(ta, tb):
-            J[k, i, s, t] = big
-            pol[k, i, s, t] = -1
+        # Local accumulators: no stores to ndarrays in the hot loop, so LLVM keeps the
+        # array pointers in registers and vectorizes the contiguous t loop.
+        acc = ti.Vector([big] * TB)
+        arg = ti.Vector([-1] * TB, dt=ti.i32)
+        tmp = ti.Vector([0.0] * TB)
         if i <= vmax_k:
             for o in range(no):
                 j = i + offset_min + o
@@ -57,39 +63,49 @@ def _move_chunk(J: nd(ndim=4), pol: nd(ndim=4), k: ti.i32, prof: ti.i32, vmax_k:
                     t2 = ti.min(tb, t_stop[prof, i, o])
                     if t1 < t2:
                         wt = t_w[prof, i, o]
-                        l1 = t_lo[prof, i, o]
-                        l2 = t_lo2[prof, i, o]
+                        b1 = ta + t_lo[prof, i, o]
+                        b2 = ta + t_lo2[prof, i, o]
                         for u in range(nu):
                             if s >= s_first[prof, i, o, u] and s < s_stop[prof, i, o, u]:
                                 ws = s_w[prof, i, o, u]
                                 r1 = s + s_lo[prof, i, o, u]
                                 r2 = s + s_lo2[prof, i, o, u]
                                 cc = cost[prof, i, o, u]
+                                row1 = ((k + 1) * nv + j) * ns + r1
+                                row2 = ((k + 1) * nv + j) * ns + r2
                                 w00 = (1.0 - ws) * (1.0 - wt)
                                 w01 = (1.0 - ws) * wt
                                 w10 = ws * (1.0 - wt)
                                 w11 = ws * wt
                                 code = o * nu + u
-                                for t in range(t1, t2):
-                                    val = (cc + w00 * J[k + 1, j, r1, t + l1] + w01 * J[k + 1, j, r1, t + l2]
-                                           + w10 * J[k + 1, j, r2, t + l1] + w11 * J[k + 1, j, r2, t + l2])
-                                    if val < J[k, i, s, t]:
-                                        J[k, i, s, t] = val
-                                        pol[k, i, s, t] = code
+                                # Loop over the accumulator index q (t = ta + q) so that both the
+                                # local and the J accesses are affine in the loop variable.
+                                for q in range(t1 - ta, t2 - ta):
+                                    tmp[q] = cc + w00 * J[row1, b1 + q] + w01 * J[row1, b2 + q]
+                                for q in range(t1 - ta, t2 - ta):
+                                    val = tmp[q] + w10 * J[row2, b1 + q] + w11 * J[row2, b2 + q]
+                                    better = val < acc[q]
+                                    acc[q] = ti.select(better, val, acc[q])
+                                    arg[q] = ti.select(better, code, arg[q])
+        row = (k * nv + i) * ns + s
         for t in range(ta, tb):
-            if J[k, i, s, t] >= thresh or move_ok[k, t] == 0 or lead_ok[k, i, t] == 0:
-                J[k, i, s, t] = big
-                pol[k, i, s, t] = -1
+            q = t - ta
+            if acc[q] >= thresh or move_ok[k, t] == 0 or lead_ok[k, i, t] == 0:
+                J[row, t] = big
+                pol[row, t] = -1
+            else:
+                J[row, t] = acc[q]
+                pol[row, t] = arg[q]
 
 
 @ti.kernel
-def _move_point(J: nd(ndim=4), pol: nd(ndim=4), k: ti.i32, prof: ti.i32, vmax_k: ti.i32,
-                vmax_k1: ti.i32, offset_min: ti.i32, cost: nd(ndim=4), s_lo: nd(ndim=4),
-                s_lo2: nd(ndim=4), s_w: nd(ndim=4), s_first: nd(ndim=4), s_stop: nd(ndim=4),
-                t_lo: nd(ndim=3), t_lo2: nd(ndim=3), t_w: nd(ndim=3), t_first: nd(ndim=3),
-                t_stop: nd(ndim=3), move_ok: nd(ndim=2), lead_ok: nd(ndim=3), big: float,
-                thresh: float, tchunk: ti.i32):
-    nv, ns, nt = J.shape[1], J.shape[2], J.shape[3]
+def _move_point(J: nd(ndim=2), pol: nd(ndim=2), nv: ti.i32, ns: ti.i32, k: ti.i32, prof: ti.i32,
+                vmax_k: ti.i32, vmax_k1: ti.i32, offset_min: ti.i32, cost: nd(ndim=4),
+                s_lo: nd(ndim=4), s_lo2: nd(ndim=4), s_w: nd(ndim=4), s_first: nd(ndim=4),
+                s_stop: nd(ndim=4), t_lo: nd(ndim=3), t_lo2: nd(ndim=3), t_w: nd(ndim=3),
+                t_first: nd(ndim=3), t_stop: nd(ndim=3), move_ok: nd(ndim=2), lead_ok: nd(ndim=3),
+                big: float, thresh: float, tchunk: ti.i32):
+    nt = J.shape[1]
     no, nu = cost.shape[2], cost.shape[3]
     for item in range(nv * ns * nt):
         i = item // (ns * nt)
@@ -105,55 +121,61 @@ def _move_point(J: nd(ndim=4), pol: nd(ndim=4), k: ti.i32, prof: ti.i32, vmax_k:
                     wt = t_w[prof, i, o]
                     q1 = t + t_lo[prof, i, o]
                     q2 = t + t_lo2[prof, i, o]
+                    base = ((k + 1) * nv + j) * ns + s
                     for u in range(nu):
                         if s >= s_first[prof, i, o, u] and s < s_stop[prof, i, o, u]:
                             ws = s_w[prof, i, o, u]
-                            r1 = s + s_lo[prof, i, o, u]
-                            r2 = s + s_lo2[prof, i, o, u]
+                            r1 = base + s_lo[prof, i, o, u]
+                            r2 = base + s_lo2[prof, i, o, u]
                             val = cost[prof, i, o, u] + (1.0 - ws) * (
-                                (1.0 - wt) * J[k + 1, j, r1, q1] + wt * J[k + 1, j, r1, q2]) + ws * (
-                                (1.0 - wt) * J[k + 1, j, r2, q1] + wt * J[k + 1, j, r2, q2])
+                                (1.0 - wt) * J[r1, q1] + wt * J[r1, q2]) + ws * (
+                                (1.0 - wt) * J[r2, q1] + wt * J[r2, q2])
                             if val < best:
                                 best = val
                                 arg = o * nu + u
         if best >= thresh:
             best = big
             arg = -1
-        J[k, i, s, t] = best
-        pol[k, i, s, t] = arg
+        row = (k * nv + i) * ns + s
+        J[row, t] = best
+        pol[row, t] = arg
 
 
 @ti.kernel
-def _wait_serial(J: nd(ndim=4), pol: nd(ndim=4), k: ti.i32, wait_cost: float, lo: ti.i32,
-                 lo2: ti.i32, w: float, first: ti.i32, stop: ti.i32, lead_ok: nd(ndim=3)):
-    nt = J.shape[3]
+def _wait_serial(J: nd(ndim=2), pol: nd(ndim=2), nv: ti.i32, ns: ti.i32, k: ti.i32, wait_cost: float,
+                 lo: ti.i32, lo2: ti.i32, w: float, first: ti.i32, stop: ti.i32, lead_ok: nd(ndim=3)):
+    nt = J.shape[1]
+    base = k * nv * ns
     ti.loop_config(serialize=True)
     for it in range(nt - 1):
         t = nt - 2 - it
         if lead_ok[k, 0, t] != 0:
             for s in range(first, stop):
-                val = wait_cost + (1.0 - w) * J[k, 0, s + lo, t + 1] + w * J[k, 0, s + lo2, t + 1]
-                if val < J[k, 0, s, t]:
-                    J[k, 0, s, t] = val
-                    pol[k, 0, s, t] = -2
+                val = wait_cost + (1.0 - w) * J[base + s + lo, t + 1] + w * J[base + s + lo2, t + 1]
+                if val < J[base + s, t]:
+                    J[base + s, t] = val
+                    pol[base + s, t] = -2
 
 
 @ti.kernel
-def _wait_step(J: nd(ndim=4), pol: nd(ndim=4), k: ti.i32, t: ti.i32, wait_cost: float, lo: ti.i32,
-               lo2: ti.i32, w: float, first: ti.i32, stop: ti.i32):
+def _wait_step(J: nd(ndim=2), pol: nd(ndim=2), nv: ti.i32, ns: ti.i32, k: ti.i32, wait_cost: float,
+               lo: ti.i32, lo2: ti.i32, w: float, first: ti.i32, stop: ti.i32, t: ti.i32):
+    base = k * nv * ns
     for s in range(first, stop):
-        val = wait_cost + (1.0 - w) * J[k, 0, s + lo, t + 1] + w * J[k, 0, s + lo2, t + 1]
-        if val < J[k, 0, s, t]:
-            J[k, 0, s, t] = val
-            pol[k, 0, s, t] = -2
+        val = wait_cost + (1.0 - w) * J[base + s + lo, t + 1] + w * J[base + s + lo2, t + 1]
+        if val < J[base + s, t]:
+            J[base + s, t] = val
+            pol[base + s, t] = -2
 
 
-def solve_shortterm(problem: ShortTermProblem, *, kernel: str = "auto", t_chunk: int = 64,
-                    validate: bool = True) -> ShortTermSolution:
+def solve_shortterm(problem: ShortTermProblem, *, kernel: str = "auto", t_chunk: int = 256,
+                    wait_kernel: str = "auto", validate: bool = True) -> ShortTermSolution:
     """Backward sweep of the short-term problem on the initialised Taichi backend.
 
     kernel: ``auto`` (chunk on CPU, point on a GPU), ``chunk`` or ``point``;
-    ``t_chunk``: time points per work item of the chunk kernel. Returns J
+    ``t_chunk``: time points per work item of the chunk kernel (1..256);
+    ``wait_kernel``: ``auto`` (serial on CPU, steps on a GPU), ``serial`` (one
+    kernel, serial backward in t) or ``steps`` (one parallel launch per time step). Returns J
     (N+1, nv, ns, nt) with +inf for infeasible and the policy (N, nv, ns, nt)
     int32 (o * nu + u, -1 infeasible, -2 wait).
     """
@@ -161,8 +183,10 @@ def solve_shortterm(problem: ShortTermProblem, *, kernel: str = "auto", t_chunk:
 
     if kernel not in KERNELS:
         raise ConfigError("solve_shortterm", "kernel", f"unknown kernel {kernel!r}", " | ".join(KERNELS))
-    if int(t_chunk) < 1:
-        raise ConfigError("solve_shortterm", "t_chunk", f"must be >= 1, got {t_chunk}")
+    if not 1 <= int(t_chunk) <= TB:
+        raise ConfigError("solve_shortterm", "t_chunk", f"{t_chunk} is out of range", f"1..{TB}")
+    if wait_kernel not in ("auto", "serial", "steps"):
+        raise ConfigError("solve_shortterm", "wait_kernel", f"unknown {wait_kernel!r}", "auto | serial | steps")
     st = backend.current()
     if validate:
         problem.validate()
@@ -179,7 +203,10 @@ def solve_shortterm(problem: ShortTermProblem, *, kernel: str = "auto", t_chunk:
     J = np.full((n + 1, nv, ns, nt), tb.big, dtype=dtype)
     J[n] = np.where(lead_ok[n][:, None, :], terminal_values(problem, dtype, tb.big)[:, :, None], tb.big)
     pol = np.full((n, nv, ns, nt), POLICY_INFEASIBLE, dtype=np.int32)
-    Jd, pd = to_device(J, cpu), to_device(pol, cpu)
+    # All short-term kernels index 2-D (row, t) arrays, row = (k * nv + i) * ns + s: the
+    # innermost index is then row * nt + t, which LLVM recognises as contiguous (4-D i32
+    # index arithmetic blocks vectorization of the chunk kernel's t loop).
+    Jd, pd = to_device(J.reshape(-1, nt), cpu), to_device(pol.reshape(-1, nt), cpu)
     tabs = [to_device(a, cpu) for a in (tb.cost, tb.s_lo, tb.s_lo2, tb.s_w, tb.s_first, tb.s_stop,
                                         tb.t_lo, tb.t_lo2, tb.t_w, tb.t_first, tb.t_stop)]
     mo, lo_d = to_device(move_ok, cpu), to_device(lead_ok.astype(np.int32), cpu)
@@ -192,17 +219,18 @@ def solve_shortterm(problem: ShortTermProblem, *, kernel: str = "auto", t_chunk:
     wl, wl2, ww, wf, wsp = index_weights(np.array([float(problem.wait_dsoc) / ((soc[-1] - soc[0]) / (ns - 1))]), ns)
     wargs = (min(wc, tb.big), int(wl[0]), int(wl2[0]), float(ww[0]), int(wf[0]), int(wsp[0]))
     for k in range(n - 1, -1, -1):
-        move(Jd, pd, k, int(prof[k]), int(vmax[k]), int(vmax[k + 1]), om, *tabs, mo, lo_d,
+        move(Jd, pd, nv, ns, k, int(prof[k]), int(vmax[k]), int(vmax[k + 1]), om, *tabs, mo, lo_d,
              tb.big, tb.thresh, int(t_chunk))
         if math.isfinite(wc) and nt > 1:
-            if cpu:
-                _wait_serial(Jd, pd, k, *wargs, lo_d)
+            if wait_kernel == "serial" or (wait_kernel == "auto" and cpu):
+                _wait_serial(Jd, pd, nv, ns, k, *wargs, lo_d)
             else:
                 for t in range(nt - 2, -1, -1):
                     if lead_ok[k, 0, t]:
-                        _wait_step(Jd, pd, k, t, *wargs)
+                        _wait_step(Jd, pd, nv, ns, k, *wargs, t)
     ti.sync()
-    J, pol = from_device(Jd), from_device(pd)
+    J = from_device(Jd).reshape(n + 1, nv, ns, nt)
+    pol = from_device(pd).reshape(n, nv, ns, nt)
     bad = J >= tb.thresh
     J[bad] = np.inf
     pol[bad[:n]] = POLICY_INFEASIBLE

@@ -66,6 +66,16 @@ def test_shortterm_waits_and_windows_exercised(precision):
     assert waits > 0
 
 
+def test_wait_kernels_agree(precision):
+    """The GPU's per-time-step wait launches equal the CPU's serial wait kernel."""
+    p = random_shortterm(np.random.default_rng(3), lead=True)
+    a = solve_shortterm(p, wait_kernel="serial")
+    b = solve_shortterm(p, wait_kernel="steps", kernel="point")
+    assert (a.policy == -2).any()
+    np.testing.assert_array_equal(a.J, b.J)
+    np.testing.assert_array_equal(a.policy, b.policy)
+
+
 def test_shortterm_single_time_point_chunks_agree(precision):
     p = random_shortterm(np.random.default_rng(7), nt=9)
     a = solve_shortterm(p, kernel="chunk", t_chunk=1)
