@@ -20,7 +20,9 @@ them like the NGSIM files.
 
 from __future__ import annotations
 
+import contextlib
 import json
+import sys
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -125,7 +127,8 @@ def _routes_xml(rm, rng: np.random.Generator, cfg: DatagenConfig, sim_s: float) 
 def _simulate(rm, routes_file: Path, vids: list[str], sim_s: float, seed: int,
               rng: np.random.Generator) -> dict[str, dict[str, np.ndarray]]:
     """Run SUMO and record (t, route position, speed, accel, length) of every main-road car."""
-    import libsumo
+    with contextlib.redirect_stdout(sys.stderr):  # libsumo prints a pyarrow warning on import
+        import libsumo
 
     from ecotai.sim.network import find_binary
 
@@ -227,7 +230,7 @@ def generate_pairs(out_dir: Path, cfg: DatagenConfig = DatagenConfig(),
         stop_lines = np.sort(np.asarray([rm.stop_lines[s.id] for s in scen.signals]))
         # A car spends about length / 9 m/s on the route; a pair gives two tracks.
         trip_s = scen.length_m / 9.0
-        n_cars = int(np.ceil(per_net_s / trip_s * 1.15)) + 2
+        n_cars = int(np.ceil(per_net_s / trip_s * 1.4)) + 2
         sim_s = n_cars * cfg.mean_headway_s
         routes, vids = _routes_xml(rm, rng, cfg, sim_s)
         routes_file = out_dir / f".{scen.name}.rou.xml"
