@@ -47,11 +47,13 @@ def _run(*args):
 
 
 def test_json_equals_the_printed_summary(tmp_path):
-    res = _run(_sim(tmp_path / "a.rrd"), "--json")
+    path = _sim(tmp_path / "a.rrd")
+    res = _run(path, "--json")
     assert res.exit_code == 0, res.output
-    # what `ecotai simulate --json` prints for SUMMARY (echo_json): same keys, equal numbers
-    assert json.loads(res.stdout) == json.loads(json.dumps(_jsonable(SUMMARY)))
-    assert list(json.loads(res.stdout)) == list(SUMMARY)
+    # what `ecotai simulate --json --record PATH` prints (echo_json of the summary + recording)
+    printed = {**SUMMARY, "recording": str(path)}
+    assert json.loads(res.stdout) == json.loads(json.dumps(_jsonable(printed)))
+    assert list(json.loads(res.stdout)) == list(printed)
 
 
 def test_text_summary_and_side_by_side(tmp_path):

@@ -1,7 +1,7 @@
 """What ``ecotai review`` shows: summaries, solver-time statistics and figures of recordings.
 
-``review_summary(data)`` is the stored ``run/summary`` unchanged (the same dict
-``ecotai simulate --json`` printed). A run that crashed has no stored summary:
+``review_summary(data)`` is the stored ``run/summary`` plus ``recording`` (the file's
+path), i.e. the dict ``ecotai simulate --json --record FILE`` printed. A run that crashed has no stored summary:
 a partial one is derived from what was logged up to the crash, with
 ``complete: False`` and ``ended_at_s``; counts that only the simulation knows
 (collisions, violations) are None there.
@@ -85,8 +85,15 @@ def _min_headway(gap: Series | None, speed: Series | None) -> float | None:
 
 
 def review_summary(data: RecordingData) -> dict[str, Any]:
-    """The run's summary: the stored one unchanged, else :func:`partial_summary`."""
-    return dict(data.summary) if data.summary is not None else partial_summary(data)
+    """The run's summary: the stored one, else :func:`partial_summary`; plus ``recording``.
+
+    ``ecotai simulate --json`` adds ``"recording": PATH`` to the summary it prints
+    (the run's summary stored in the file does not have it): the review adds the
+    path of the file it read, so both print the same keys.
+    """
+    out = dict(data.summary) if data.summary is not None else partial_summary(data)
+    out.setdefault("recording", str(data.path))
+    return out
 
 
 def _fmt(v: Any) -> str:
