@@ -97,6 +97,11 @@ def red_intervals(time_s: np.ndarray, is_red: np.ndarray) -> list[tuple[float, f
     return out
 
 
+def _legend(ax: Axes, loc: str) -> None:
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc=loc, fontsize=8)
+
+
 def _as_runs(runs: RunTrace | Sequence[RunTrace]) -> list[RunTrace]:
     items = [runs] if isinstance(runs, RunTrace) else list(runs)
     if not items:
@@ -116,7 +121,7 @@ def plot_speed(ax: Axes, runs: RunTrace | Sequence[RunTrace], *, lead: LeadTrace
     ax.set_ylabel("speed [m/s]")
     ax.set_ylim(bottom=0.0)
     ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
+    _legend(ax, "best")
 
 
 def plot_timespace(ax: Axes, runs: RunTrace | Sequence[RunTrace], *, lead: LeadTrace | None = None,
@@ -143,7 +148,7 @@ def plot_timespace(ax: Axes, runs: RunTrace | Sequence[RunTrace], *, lead: LeadT
         ax.set_xlim(0.0, t_max)
     ax.set_ylabel("position [m]")
     ax.grid(True, alpha=0.3)
-    ax.legend(loc="upper left", fontsize=8)
+    _legend(ax, "upper left")
 
 
 def plot_gap(ax: Axes, runs: RunTrace | Sequence[RunTrace]) -> None:
@@ -157,7 +162,7 @@ def plot_gap(ax: Axes, runs: RunTrace | Sequence[RunTrace]) -> None:
     ax.set_ylabel("relative distance [m]")
     ax.set_ylim(bottom=0.0)
     ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
+    _legend(ax, "best")
 
 
 def speed_timespace_figure(runs: RunTrace | Sequence[RunTrace], *, lead: LeadTrace | None = None,
@@ -190,13 +195,25 @@ def speed_gap_figure(runs: RunTrace | Sequence[RunTrace], *, lead: LeadTrace | N
 def run_figure(runs: RunTrace | Sequence[RunTrace], *, lead: LeadTrace | None = None,
                signals: Sequence[SignalPhases] = (), stop_signs_m: Sequence[float] = (),
                title: str | None = None) -> Figure:
-    """Speed, time-space with red phases, and relative distance stacked (``ecotai review --plot``)."""
-    fig = Figure(figsize=(8.0, 9.0), layout="constrained")
-    ax1, ax2, ax3 = fig.subplots(3, 1, sharex=True, height_ratios=[1, 1.4, 1])
-    plot_speed(ax1, runs, lead=lead)
-    plot_timespace(ax2, runs, lead=lead, signals=signals, stop_signs_m=stop_signs_m)
-    plot_gap(ax3, runs)
-    ax3.set_xlabel("time [s]")
+    """Speed, time-space with red phases, and relative distance stacked (``ecotai review --plot``).
+
+    The time-space panel is drawn when a run has positions, the gap panel when a
+    run has gaps (a drive-cycle recording has neither: speed only).
+    """
+    items = _as_runs(runs)
+    has_pos = any(r.position_m is not None for r in items)
+    has_gap = any(r.gap_m is not None or r.d_safe_m is not None for r in items)
+    ratios = [1.0] + ([1.4] if has_pos else []) + ([1.0] if has_gap else [])
+    fig = Figure(figsize=(8.0, 3.0 + 2.0 * len(ratios)), layout="constrained")
+    axes = fig.subplots(len(ratios), 1, sharex=True, height_ratios=ratios, squeeze=False)[:, 0]
+    plot_speed(axes[0], items, lead=lead)
+    i = 1
+    if has_pos:
+        plot_timespace(axes[i], items, lead=lead, signals=signals, stop_signs_m=stop_signs_m)
+        i += 1
+    if has_gap:
+        plot_gap(axes[i], items)
+    axes[-1].set_xlabel("time [s]")
     if title:
         fig.suptitle(title)
     return fig

@@ -60,3 +60,9 @@ def test_speed_gap_and_run_figures(tmp_path):
         save_figure(fig, tmp_path / "run.txt")
     with pytest.raises(EcotaiError, match="no run"):
         speed_gap_figure([])
+
+
+def test_run_figure_without_positions_or_gaps_is_speed_only():
+    t = np.linspace(0.0, 10.0, 11)
+    fig = run_figure(RunTrace("udds", t, np.ones(11)))
+    assert len(fig.axes) == 1 and fig.axes[0].get_xlabel() == "time [s]"
