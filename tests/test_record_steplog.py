@@ -123,3 +123,19 @@ def test_a_plan_kept_between_solves_is_logged_once(tmp_path):
     rows = [r for c in chunks if c.entity_path == "/plan/position" and not c.is_static
             for r in c.to_record_batch().column("LineStrips2D:strips").to_pylist()]
     assert len(rows) == 2 and rows[1][0][0] == [1.0, -10.0]
+
+
+def test_d_safe_from_the_gap_rule_when_not_given(tmp_path):
+    from ecotai.safety import GapParams
+
+    rule = GapParams(d0_m=4.0, time_gap_s=1.5, accel_mps2=1.0, decel_mps2=4.0)
+    path = tmp_path / "dsafe.rrd"
+    with SimLogger(path) as log:
+        log.start({"controller": "baseline"}, safe_gap=rule)
+        log.step(0.0, 0, plant={"speed_mps": 10.0}, obs={"lead": {"gap_m": 30.0, "speed_mps": 8.0}})
+        log.step(1.0, 10, plant={"speed_mps": 10.0}, obs={"lead": None})
+        log.step(2.0, 20, plant={"speed_mps": 10.0}, obs={"lead": {"gap_m": 30.0, "speed_mps": 8.0}}, d_safe_m=7.0)
+        log.finish({})
+    d = read_recording(path).get("gap/d_safe_m")
+    # 4 + 10*1.5 + 10*(10-8)/(2*sqrt(1*4)) = 24
+    assert d.values.tolist() == [24.0, 7.0] and d.time_s.tolist() == [0.0, 2.0]

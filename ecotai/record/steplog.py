@@ -95,6 +95,7 @@ class SimLogger:
         self._steps = 0
         self._started = False
         self._last_plan: tuple | None = None
+        self._safe_gap: Any = None
 
     @property
     def path(self) -> Path:
@@ -102,12 +103,21 @@ class SimLogger:
         return self.rec.path
 
     # -- run ------------------------------------------------------------------
-    def start(self, settings: Mapping[str, Any], *, signals: Iterable[Any] | None = None) -> None:
+    def start(self, settings: Mapping[str, Any], *, signals: Iterable[Any] | None = None,
+              safe_gap: Any = None) -> None:
         """Store the run's settings (static ``run/settings``) and declare the series.
 
         ``signals``: the scenario's signals (objects or dicts with ``id`` and
         ``position_m``; timing fields are stored too when present).
+        ``safe_gap``: the rule for ``gap/d_safe_m`` when ``step`` gets no ``d_safe_m``: an
+        object with ``safe_gap_m(v_mps, v_lead_mps)`` (e.g. the controller's
+        ``ecotai.safety.GapParams``); default ``GapParams()``.
         """
+        if safe_gap is None:
+            from ecotai.safety import GapParams
+
+            safe_gap = GapParams()
+        self._safe_gap = safe_gap
         self.rec.static_json("run/settings", dict(settings))
         rec = self.rec
         rec.declare_series("ego/speed_mps", label="ego speed", color=EGO_COLOR)
@@ -171,7 +181,8 @@ class SimLogger:
                 prediction ``lead_time_s`` (absolute; default ``t_s`` + 0.1, 0.2, ...) with
                 ``lead_position_m`` and/or ``lead_speed_mps`` (a missing position is
                 integrated from the lead's current one); ``cost_to_go`` (2-D, ``log_dp``).
-            d_safe_m: the safe-gap bound at this step [m] (None: not logged).
+            d_safe_m: the safe-gap bound at this step [m] (None: from ``start``'s ``safe_gap``
+                rule with the ego's and the lead's speed, when there is a lead).
             signal_states: every signal's state now, ``{id: "G"|"Y"|"R"}`` or objects with
                 ``id, position_m, state``; default: the signals in ``obs.signals``. Pass all
                 signals for complete red bars in the time-space view.
@@ -198,6 +209,8 @@ class SimLogger:
             vals["lead/speed_mps"] = lead_speed
             vals["lead/position_m"] = lead_pos
             vals["gap/gap_m"] = _num(_get(lead, "gap_m"))
+        if d_safe_m is None and lead_speed is not None and vals.get("ego/speed_mps") is not None:
+            d_safe_m = self._safe_gap.safe_gap_m(vals["ego/speed_mps"], lead_speed)
         vals["gap/d_safe_m"] = _num(d_safe_m)
         if command is not None:
             vals["ego/target_speed_mps"] = _num(_get(command, "target_speed_mps"))
