@@ -49,7 +49,7 @@ def _payload(k: int, rng: np.random.Generator):
     return t, plant, obs, cmd, {s.id: s.state for s in sig}
 
 
-def synthetic(steps: int, log_dp: bool) -> dict:
+def synthetic(steps: int, log_dp: bool) -> dict | None:
     from ecotai.record import SimLogger
 
     rng = np.random.default_rng(0)
@@ -112,7 +112,7 @@ def simulation(args) -> dict:
             t0 = time.perf_counter()
             rec = None
             if record:
-                cls = _timed_logger_class()  # first use imports rerun: counted as logging
+                cls = _timed_logger_class()
                 cls.spent_s = 0.0
                 rec = cls(Path(tmp) / "run.rrd")
                 cls.spent_s += time.perf_counter() - t0
@@ -121,22 +121,27 @@ def simulation(args) -> dict:
             spent = type(rec).spent_s if record else 0.0
         return wall, spent, res.summary
 
-    once(False)  # warm-up: network build/cache, kernel compilation
-    import_s = _rerun_import_s()
+    import_s = _rerun_import_s()  # counted once, from a fresh process ...
+    import ecotai.record.steplog  # noqa: F401  ... so not again inside the timed logger calls
     runs = []
+    if args.repeats == 0:  # one recorded run, no paired run without logging
+        w1, spent, summary = once(True)
+        runs.append({"wall_s_without": None, "wall_s_with": w1, "logging_s": spent})
+    else:
+        once(False)  # warm-up: network build/cache, kernel compilation
     for _ in range(args.repeats):
         w0, _, summary = once(False)
         w1, spent, _ = once(True)
         runs.append({"wall_s_without": w0, "wall_s_with": w1, "logging_s": spent})
     spent = float(np.median([r["logging_s"] for r in runs]))
     wall = float(np.median([r["wall_s_with"] for r in runs]))
-    base = float(np.median([r["wall_s_without"] for r in runs]))
+    base = float(np.median([r["wall_s_without"] for r in runs])) if args.repeats else None
     return {"scenario": args.scenario, "controller": args.controller,
             "predictor": args.predictor if opts else None, "departure": args.departure,
             "control_steps": summary.get("control_steps"), "travel_time_s": summary.get("travel_time_s"),
             "runs": runs, "logging_s_median": spent, "wall_s_with_median": wall, "wall_s_without_median": base,
             "rerun_import_s": import_s, "overhead_frac_direct": (spent + import_s) / wall,
-            "overhead_frac_paired": (wall - base) / base, "within_10pct": (spent + import_s) / wall <= 0.10}
+            "overhead_frac_paired": None if base is None else (wall - base) / base, "within_10pct": (spent + import_s) / wall <= 0.10}
 
 
 def _rerun_import_s() -> float:
@@ -149,19 +154,20 @@ def _rerun_import_s() -> float:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--steps", type=int, default=3000, help="synthetic steps (default 3000 = 300 s at 0.1 s)")
+    ap.add_argument("--steps", type=int, default=3000, help="synthetic steps (default 3000; 0: skip)")
     ap.add_argument("--log-dp", action="store_true", help="also log the cost-to-go slice every 10 steps")
     ap.add_argument("--sim", action="store_true", help="also time a real co-simulation with/without logging")
     ap.add_argument("--scenario", default="route19")
     ap.add_argument("--controller", default="eco")
     ap.add_argument("--predictor", default="cv")
     ap.add_argument("--departure", type=int, default=0)
-    ap.add_argument("--repeats", type=int, default=2, help="paired runs with/without logging (default 2)")
+    ap.add_argument("--repeats", type=int, default=2, help="paired runs with/without logging (default 2; 0: one recorded run only)")
     args = ap.parse_args()
-    out = {"cpu_count": os.cpu_count(), "python": sys.version.split()[0],
-           "synthetic": synthetic(args.steps, args.log_dp)}
-    if args.sim:
+    out = {"cpu_count": os.cpu_count(), "python": sys.version.split()[0]}
+    if args.sim:  # first, so that its recorded run pays for importing rerun like a real run
         out["simulation"] = simulation(args)
+    if args.steps > 0:
+        out["synthetic"] = synthetic(args.steps, args.log_dp)
     print(json.dumps(out, indent=2))
 
 

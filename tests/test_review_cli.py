@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import time
 from types import SimpleNamespace as NS
 
 import numpy as np
@@ -128,3 +130,31 @@ def test_open_without_display(tmp_path, monkeypatch):
 def test_help_has_example():
     res = CliRunner().invoke(cli, ["review", "--help"])
     assert res.exit_code == 0 and "Example:" in res.output and "ecotai review" in res.output
+
+
+def _fake_rerun(tmp_path, monkeypatch):
+    """A `rerun` on PATH that records its arguments."""
+    bindir = tmp_path / "bin"
+    bindir.mkdir()
+    log = tmp_path / "rerun-args.txt"
+    exe = bindir / "rerun"
+    exe.write_text(f"#!/bin/sh\necho \"$@\" > {log}\n")
+    exe.chmod(0o755)
+    monkeypatch.setenv("PATH", f"{bindir}:{os.environ['PATH']}")
+    return log
+
+
+def test_open_with_display_starts_the_viewer(tmp_path, monkeypatch):
+    log = _fake_rerun(tmp_path, monkeypatch)
+    monkeypatch.setenv("DISPLAY", ":99")
+    path = _sim(tmp_path / "a.rrd")
+    res = _run(path, "--open")
+    assert res.exit_code == 0, res.output
+    for _ in range(100):  # the viewer is started detached
+        if log.exists() and log.read_text().strip():
+            break
+        time.sleep(0.05)
+    assert log.read_text().strip() == str(path)
+    res = _run(path, "--open", "--web")
+    assert res.exit_code == 0, res.output
+    assert log.read_text().strip() == f"--web-viewer {path}"
