@@ -104,9 +104,9 @@ def test_plan_with_lead_positions_only(tmp_path):
     (ego, lead), = [r for c in chunks if c.entity_path == "/plan/position" and not c.is_static
                     for r in c.to_record_batch().column("LineStrips2D:strips").to_pylist()]
     assert ego == [[3.0, -30.0], [4.0, -40.0], [5.5, -55.0]] and lead == [[3.0, -60.0], [4.0, -70.0]]
-    (speed,), = [r for c in chunks if c.entity_path == "/plan/speed" and not c.is_static
-                 for r in c.to_record_batch().column("LineStrips2D:strips").to_pylist()]
-    assert len(speed) == 3
+    (ego_v, lead_v), = [r for c in chunks if c.entity_path == "/plan/speed" and not c.is_static
+                        for r in c.to_record_batch().column("LineStrips2D:strips").to_pylist()]
+    assert len(ego_v) == 3 and lead_v == [[3.0, -10.0], [4.0, -10.0]]  # from the lead positions
 
 
 def test_a_plan_kept_between_solves_is_logged_once(tmp_path):

@@ -180,7 +180,8 @@ class SimLogger:
                 ``position_m`` (route position, m), ``speed_mps``, ``soc``; the lead
                 prediction ``lead_time_s`` (absolute; default ``t_s`` + 0.1, 0.2, ...) with
                 ``lead_position_m`` and/or ``lead_speed_mps`` (a missing position is
-                integrated from the lead's current one); ``cost_to_go`` (2-D, ``log_dp``).
+                integrated from the lead's current one, missing speeds are differentiated
+                from the positions); ``cost_to_go`` (2-D, ``log_dp``).
             d_safe_m: the safe-gap bound at this step [m] (None: from ``start``'s ``safe_gap``
                 rule with the ego's and the lead's speed, when there is a lead).
             signal_states: every signal's state now, ``{id: "G"|"Y"|"R"}`` or objects with
@@ -293,7 +294,10 @@ class SimLogger:
                     dt = np.diff(np.concatenate([[t], lt]))
                     lp = lead_pos + np.cumsum(0.5 * (vv[1:] + vv[:-1]) * dt)
             if lp is not None and len(lp) == len(lt):
-                lead_x = np.c_[lt, -np.asarray(lp, dtype=np.float64)]
+                lp = np.asarray(lp, dtype=np.float64)
+                lead_x = np.c_[lt, -lp]
+                if lead_v is None and len(lp) >= 2 and np.all(np.diff(lt) > 0):
+                    lead_v = np.c_[lt, -np.gradient(lp, lt)]  # predicted speed from the positions
         # strip order (ego, lead) matches the static colors; an absent one is an empty strip
         if ego_v is not None or lead_v is not None:
             self.rec.line_strip("plan/speed", [empty if ego_v is None else ego_v] + ([lead_v] if lead_v is not None else []))
