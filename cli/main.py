@@ -18,6 +18,8 @@ from ecotai.errors import EcotaiError
 
 #: command name -> "module:attribute" of a click command or group.
 COMMANDS: dict[str, str] = {
+    "cycle": "ecotai.cli.cycle:cycle",
+    "validate": "ecotai.cli.validate:validate",
     "predictor": "ecotai.cli.predictor:predictor",
     "review": "ecotai.cli.review:review",
     "scenario": "ecotai.cli.scenario:scenario",

@@ -90,6 +90,7 @@ class CycleRun:
     gear: np.ndarray
     brake_force_n: np.ndarray
     battery_power_w: np.ndarray
+    tractive_power_w: np.ndarray
     trace_miss: np.ndarray
     engine_starts: int
     summary: dict = field(default_factory=dict)
@@ -121,6 +122,7 @@ def run_cycle(params, cycle: Cycle, dt_s: float = 0.1, soc_start: float | None =
               progress: bool = False, recorder=None) -> CycleRun:
     """Drive ``cycle`` with ``EgoVehicle(params)`` at ``dt_s`` and summarize it."""
     from ecotai.vehicle import EgoVehicle
+    from ecotai.vehicle.road_load import road_load_force_n
 
     ego = EgoVehicle(params)
     st0 = ego.reset(speed_mps=float(cycle.speed_mps[0]), soc=soc_start)
@@ -129,7 +131,7 @@ def run_cycle(params, cycle: Cycle, dt_s: float = 0.1, soc_start: float | None =
     cols = {k: np.empty(n + 1) for k in ("time_s", "target_mps", "speed_mps", "position_m", "soc", "fuel_g",
                                          "fuel_rate_gps", "engine_speed_rpm", "engine_torque_nm",
                                          "bsg_torque_nm", "gear", "brake_force_n", "battery_power_w",
-                                         "trace_miss")}
+                                         "trace_miss", "tractive_power_w")}
 
     def put(i, st, target):
         for k, val in (("time_s", st.time_s), ("target_mps", target), ("speed_mps", st.speed_mps),
@@ -141,19 +143,25 @@ def run_cycle(params, cycle: Cycle, dt_s: float = 0.1, soc_start: float | None =
             cols[k][i] = val
 
     put(0, st0, float(cycle.speed_mps[0]))
+    cols["tractive_power_w"][0] = 0.0
+    m_eff = params.body.mass_kg * params.body.rotating_inertia_factor
     it = range(1, n + 1)
     if progress:
         import sys
 
         from tqdm import tqdm
 
-        it = tqdm(it, desc=f"cycle {cycle.name}", unit="step", file=sys.stderr, mininterval=0.5)
+        it = tqdm(it, desc=f"cycle {cycle.name}", unit="step", file=sys.stderr, mininterval=0.5, disable=None)
     for i in it:
         t_next = i * dt_s
         target = float(np.interp(t_next, t_rel, cycle.speed_mps))
         grade = float(np.interp(t_next - dt_s, t_rel, cycle.grade))
+        v_prev = float(cols["speed_mps"][i - 1])
         st = ego.step(target, dt_s, grade)
         put(i, st, target)
+        # Power at the wheels over the step: net wheel force (inertia + road load) x mean speed.
+        f_net = m_eff * st.accel_mps2 + float(road_load_force_n(params.body, v_prev, grade))
+        cols["tractive_power_w"][i] = f_net * 0.5 * (v_prev + st.speed_mps)
         if recorder is not None:
             recorder.set_time(st.time_s, i)
             recorder.scalars({
@@ -163,11 +171,17 @@ def run_cycle(params, cycle: Cycle, dt_s: float = 0.1, soc_start: float | None =
                 "powertrain/engine_torque_nm": st.engine_torque_nm,
                 "powertrain/bsg_torque_nm": st.bsg_torque_nm, "powertrain/gear": float(st.gear),
                 "powertrain/battery_power_w": st.battery_power_w,
-            })
+            }, units={"powertrain/battery_power_w": "W", "powertrain/gear": "-"})
     run = CycleRun(cycle=cycle.name, bsg=params.bsg.enabled, engine_starts=ego.state.engine_starts,
                    trace_miss=cols.pop("trace_miss").astype(bool), gear=cols.pop("gear").astype(int), **cols)
     run.summary = summarize(params, run)
     return run
+
+
+def positive_tractive_energy_j(run: CycleRun) -> float:
+    """Energy delivered at the wheels while driving (traction only, braking excluded) [J]."""
+    dt = np.diff(run.time_s)
+    return float(np.sum(np.maximum(run.tractive_power_w[1:], 0.0) * dt))
 
 
 def summarize(params, run: CycleRun) -> dict:
@@ -196,6 +210,7 @@ def summarize(params, run: CycleRun) -> dict:
         "trace_rmse_mps": float(np.sqrt(np.mean(err ** 2))),
         "trace_max_error_mps": float(np.max(np.abs(err))),
         "trace_misses_s": float(np.sum(dt[run.trace_miss[1:]])),
+        "positive_tractive_energy_mj": positive_tractive_energy_j(run) / 1e6,
         "engine_starts": int(run.engine_starts),
         "engine_off_s": float(np.sum(dt[run.engine_speed_rpm[1:] <= 0])),
     }

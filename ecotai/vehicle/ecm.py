@@ -70,7 +70,7 @@ def clip_bsg_torque(params: VehicleParams, d: Demand, soc, torque_nm) -> np.ndar
     w = np.maximum(n_e * RPM_TO_RADPS, 1e-6)
     floor = np.minimum(aux_battery_power_w(params) / (0.85 * w), gen)
     mot = np.where(soc < bat.soc_min, -floor, mot)
-    return np.where(n_e > 0, np.clip(t, -gen, mot), 0.0)
+    return np.where(n_e > 0, np.minimum(np.maximum(t, -gen), mot), 0.0)
 
 
 class BaselineEcm:
@@ -97,7 +97,7 @@ class BaselineEcm:
         # 3. charge sustaining (load-point shift, or mild assist above target).
         aux_eq = aux_battery_power_w(params) / (0.85 * w)
         cs = p.charge_gain_nm * (p.soc_target - soc) + aux_eq
-        cs = np.clip(cs, -p.max_charge_torque_nm, p.max_charge_torque_nm)
+        cs = np.minimum(np.maximum(cs, -p.max_charge_torque_nm), p.max_charge_torque_nm)
         head = np.maximum(p.charge_max_load * d.full_load_nm - t_dem, 0.0)
         charge = np.where(cs > 0, -np.minimum(cs, head), np.minimum(-cs, np.maximum(t_dem, 0.0)))
         traction = d.coupled & (t_dem > 0)

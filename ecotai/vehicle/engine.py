@@ -16,10 +16,10 @@ RPM_TO_RADPS = np.pi / 30.0
 
 def bilinear(x_grid: np.ndarray, y_grid: np.ndarray, table: np.ndarray, x, y) -> np.ndarray:
     """Bilinear interpolation on a rectilinear grid, clamped at the edges."""
-    x = np.clip(np.asarray(x, dtype=float), x_grid[0], x_grid[-1])
-    y = np.clip(np.asarray(y, dtype=float), y_grid[0], y_grid[-1])
-    i = np.clip(np.searchsorted(x_grid, x, side="right") - 1, 0, x_grid.size - 2)
-    j = np.clip(np.searchsorted(y_grid, y, side="right") - 1, 0, y_grid.size - 2)
+    x = np.minimum(np.maximum(np.asarray(x, dtype=float), x_grid[0]), x_grid[-1])
+    y = np.minimum(np.maximum(np.asarray(y, dtype=float), y_grid[0]), y_grid[-1])
+    i = np.minimum(np.maximum(np.searchsorted(x_grid, x, side="right") - 1, 0), x_grid.size - 2)
+    j = np.minimum(np.maximum(np.searchsorted(y_grid, y, side="right") - 1, 0), y_grid.size - 2)
     tx = (x - x_grid[i]) / (x_grid[i + 1] - x_grid[i])
     ty = (y - y_grid[j]) / (y_grid[j + 1] - y_grid[j])
     return ((1 - tx) * (1 - ty) * table[i, j] + tx * (1 - ty) * table[i + 1, j]

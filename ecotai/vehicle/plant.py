@@ -11,8 +11,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
-
 from ecotai.vehicle import battery, bsg, engine, road_load, transmission
 from ecotai.vehicle.ecm import BaselineEcm, clip_bsg_torque
 from ecotai.vehicle.params import VehicleParams
@@ -103,7 +101,7 @@ class ForwardPlant:
     def _choose_gear(self, force_n: float, ecm, bsg_override) -> tuple[Demand, Resolved]:
         p = self.params
         v = self.speed_mps
-        load = float(np.clip(force_n * v / (p.engine.max_power_kw * 1e3), 0.0, 1.0))
+        load = min(max(force_n * v / (p.engine.max_power_kw * 1e3), 0.0), 1.0)
         g = transmission.shift_with_hysteresis(p.transmission, self.gear, v, load)
         if force_n <= 0:
             # Coast downshifts follow the light-load schedule, keeping the converter locked for regen.

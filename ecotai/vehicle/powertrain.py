@@ -143,7 +143,7 @@ def resolve(params: VehicleParams, d: Demand, bsg_torque_nm) -> Resolved:
     te_req = t_dem - tb + t_alt
     over = te_req > d.full_load_nm + _EPS_NM
     under = (te_req < -d.friction_nm - _EPS_NM) & (d.input_torque_nm > 0)
-    te = np.clip(te_req, -d.friction_nm, d.full_load_nm)
+    te = np.minimum(np.maximum(te_req, -d.friction_nm), d.full_load_nm)
     te = np.where(running, te, 0.0)
     emap = params.fuel_map
     n_eval = np.where(running, n_e, params.engine.idle_rpm)

@@ -67,7 +67,7 @@ def _evaluate(params: VehicleParams, v0, v1, dd, grade, policy: BsgPolicy, soc) 
     vm = 0.5 * vsum
     v2m = (v0 * v0 + v0 * v1 + v1 * v1) / 3.0
     force = road_load.tractive_force_n(body, vm, accel, grade, v2m)
-    load = np.clip(force * vm / (params.engine.max_power_kw * 1e3), 0.0, 1.0)
+    load = np.minimum(np.maximum(force * vm / (params.engine.max_power_kw * 1e3), 0.0), 1.0)
     g_sched = transmission.scheduled_gear(tr, vm, load)
     shape = vm.shape
     out = {k: np.zeros(shape) for k in ("fuel", "te", "tb", "ne", "pb", "brake")}

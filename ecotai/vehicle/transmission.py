@@ -56,7 +56,7 @@ def upshift_speed_mps(trans: Transmission, gear, load) -> np.ndarray:
     light = np.append(np.asarray(trans.upshift_speed_light_mps), np.inf)
     full = np.append(np.asarray(trans.upshift_speed_full_mps), np.inf)
     g = _gear_index(gear)
-    ld = np.clip(np.asarray(load, dtype=float), 0.0, 1.0)
+    ld = np.minimum(np.maximum(np.asarray(load, dtype=float), 0.0), 1.0)
     lo, hi = light[g], full[g]
     top = np.isinf(lo)
     lo_f, hi_f = np.where(top, 0.0, lo), np.where(top, 0.0, hi)
@@ -66,22 +66,26 @@ def upshift_speed_mps(trans: Transmission, gear, load) -> np.ndarray:
 def scheduled_gear(trans: Transmission, speed_mps, load) -> np.ndarray:
     """Gear of the shift schedule at ``speed_mps`` and pedal ``load`` (no hysteresis) [-]."""
     v = np.asarray(speed_mps, dtype=float)
-    ld = np.clip(np.asarray(load, dtype=float), 0.0, 1.0)
+    ld = np.minimum(np.maximum(np.asarray(load, dtype=float), 0.0), 1.0)
     light = np.asarray(trans.upshift_speed_light_mps)
     full = np.asarray(trans.upshift_speed_full_mps)
     thresholds = light + (full - light) * ld[..., None]
     return (1 + np.sum(v[..., None] > thresholds, axis=-1)).astype(np.int64)
 
 
+def _upshift_scalar(trans: Transmission, gear: int, load: float) -> float:
+    if gear >= trans.n_gears:
+        return float("inf")
+    lo, hi = trans.upshift_speed_light_mps[gear - 1], trans.upshift_speed_full_mps[gear - 1]
+    return lo + (hi - lo) * min(max(load, 0.0), 1.0)
+
+
 def shift_with_hysteresis(trans: Transmission, gear: int, speed_mps: float, load: float) -> int:
     """Next gear of the forward plant's gearbox controller: one shift per call, with hysteresis."""
-    up = float(upshift_speed_mps(trans, gear, load))
-    if gear < trans.n_gears and speed_mps > up:
+    if gear < trans.n_gears and speed_mps > _upshift_scalar(trans, gear, load):
         return gear + 1
-    if gear > 1:
-        down = float(upshift_speed_mps(trans, gear - 1, load)) * (1.0 - trans.downshift_hysteresis)
-        if speed_mps < down:
-            return gear - 1
+    if gear > 1 and speed_mps < _upshift_scalar(trans, gear - 1, load) * (1.0 - trans.downshift_hysteresis):
+        return gear - 1
     return gear
 
 
