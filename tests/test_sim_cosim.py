@@ -215,3 +215,17 @@ def test_cli_simulate_json(tmp_path):
     assert read_summary(rrd)["fuel_g"] == pytest.approx(d["fuel_g"])
     bad = CliRunner().invoke(cli, ["simulate", "--scenario", str(MINI), "--departure", "7"])
     assert bad.exit_code == 2 and "departure" in bad.output
+
+
+def test_glosa_glides_through_a_red_where_the_human_stops(scen, net):
+    from ecotai.sim import run_simulation
+
+    alone = dataclasses.replace(scen, lead=dataclasses.replace(scen.lead, enabled=False))
+    sig = scen.signals[0]
+    stopped = {}
+    for name, kw in (("baseline", {"speed_noise": False}), ("glosa", {})):
+        res = run_simulation(alone, make_controller(name, **kw), 0, network=net)
+        assert res.summary["red_light_violations"] == 0
+        x, v = res.trace["ego_position_m"], res.trace["ego_speed_mps"]
+        stopped[name] = bool(((x > sig.position_m - 30) & (x <= sig.position_m) & (v < 0.1)).any())
+    assert stopped == {"baseline": True, "glosa": False}
