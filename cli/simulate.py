@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
+import os
+import sys
 from pathlib import Path
 
 import click
@@ -29,6 +32,29 @@ def default_record_path(scenario: str, controller: str, predictor: str | None, d
     from ecotai.paths import recordings_dir
 
     return recordings_dir() / f"{scenario}-{controller}-{predictor or 'none'}-{departure}.rrd"
+
+
+@contextlib.contextmanager
+def _stdout_to_stderr(active: bool):
+    """Send stray prints (libraries that log to stdout, Python or C level) to stderr, keeping --json clean."""
+    if not active:
+        yield
+        return
+    sys.stdout.flush()
+    try:
+        saved = os.dup(1)
+    except OSError:  # no real fd 1
+        saved = None
+    if saved is not None:
+        os.dup2(2, 1)
+    try:
+        with contextlib.redirect_stdout(sys.stderr):
+            yield
+    finally:
+        if saved is not None:
+            sys.stderr.flush()
+            os.dup2(saved, 1)
+            os.close(saved)
 
 
 def _print_summary(s: dict) -> None:
@@ -67,10 +93,8 @@ def simulate(scenario_name: str, controller: str, predictor: str | None, departu
       ecotai simulate --controller baseline --departure 0-4 --json
       ecotai simulate --controller baseline --record recordings/base0.rrd
     """
-    from ecotai.controllers import make_controller
     from ecotai.errors import ConfigError
     from ecotai.scenario import load_scenario
-    from ecotai.sim import build_network, run_simulation
 
     scen = load_scenario(scenario_name)
     deps = parse_int_range(departure, "--departure")
@@ -79,6 +103,18 @@ def simulate(scenario_name: str, controller: str, predictor: str | None, departu
     if record is not None and len(deps) > 1:
         raise ConfigError("--record", "path", "one recording per run", "use one --departure with --record")
     options = {} if predictor is None else {"predictor": predictor}
+    with _stdout_to_stderr(as_json):
+        out = _run_all(scen, controller, options, deps, record, no_record, wall_limit, as_json)
+    if as_json:
+        echo_json(out[0] if len(out) == 1 else out)
+
+
+def _run_all(scen, controller: str, options: dict, deps: list[int], record: Path | None, no_record: bool,
+             wall_limit: float, as_json: bool) -> list[dict]:
+    """Run every departure; print each summary unless --json."""
+    from ecotai.controllers import make_controller
+    from ecotai.sim import build_network, run_simulation
+
     rm = build_network(scen)
     out = []
     for d in deps:
@@ -97,5 +133,4 @@ def simulate(scenario_name: str, controller: str, predictor: str | None, departu
             _print_summary(summary)
             if path is not None:
                 click.echo(f"  recording              {path}")
-    if as_json:
-        echo_json(out[0] if len(out) == 1 else out)
+    return out
