@@ -1,7 +1,11 @@
 """Taichi short-term sweep: J[k, i, s, t] over (v, SoC, t), kernels per stage.
 
-Two move kernels, same results:
+Three move kernels, same results:
 
+- ``rows`` (CPU default): like ``chunk`` below, but per offset o it first
+  interpolates in t the few SoC rows s + d that the BSG levels reach (a local
+  buffer of at most 8 rows), so the per-level inner loop reads two local
+  values; falls back to ``chunk`` when the SoC changes spread wider.
 - ``chunk`` (CPU): the parallel loop runs over flattened (i, s, t-chunk)
   items; inside, the loops are o -> u -> t with everything that does not
   depend on t (next velocity, cost, SoC index and weight, time shift) hoisted
@@ -27,7 +31,7 @@ from .problems import POLICY_INFEASIBLE, ShortTermProblem, ShortTermSolution
 from .tables import index_weights, lead_ok_mask, move_ok_mask, sweep_tables, terminal_values
 
 nd = ti.types.ndarray
-KERNELS = ("auto", "chunk", "point")
+KERNELS = ("auto", "rows", "chunk", "point")
 
 
 #: Capacity of the chunk kernel's local accumulators (time points per work item).
@@ -84,6 +88,72 @@ def _move_chunk(J: nd(ndim=2), pol: nd(ndim=2), nv: ti.i32, ns: ti.i32, k: ti.i3
                                     tmp[q] = cc + w00 * J[row1, b1 + q] + w01 * J[row1, b2 + q]
                                 for q in range(t1 - ta, t2 - ta):
                                     val = tmp[q] + w10 * J[row2, b1 + q] + w11 * J[row2, b2 + q]
+                                    better = val < acc[q]
+                                    acc[q] = ti.select(better, val, acc[q])
+                                    arg[q] = ti.select(better, code, arg[q])
+        row = (k * nv + i) * ns + s
+        for t in range(ta, tb):
+            q = t - ta
+            if acc[q] >= thresh or move_ok[k, t] == 0 or lead_ok[k, i, t] == 0:
+                J[row, t] = big
+                pol[row, t] = -1
+            else:
+                J[row, t] = acc[q]
+                pol[row, t] = arg[q]
+
+
+#: Time points per work item of the rows kernel and most SoC rows it interpolates per offset.
+TR, RMAX = 128, 8
+
+
+@ti.kernel
+def _move_rows(J: nd(ndim=2), pol: nd(ndim=2), nv: ti.i32, ns: ti.i32, k: ti.i32, prof: ti.i32,
+               vmax_k: ti.i32, vmax_k1: ti.i32, offset_min: ti.i32, cost: nd(ndim=4),
+               s_lo: nd(ndim=4), s_lo2: nd(ndim=4), s_w: nd(ndim=4), s_first: nd(ndim=4),
+               s_stop: nd(ndim=4), t_lo: nd(ndim=3), t_lo2: nd(ndim=3), t_w: nd(ndim=3),
+               t_first: nd(ndim=3), t_stop: nd(ndim=3), d_min: nd(ndim=3), d_max: nd(ndim=3),
+               move_ok: nd(ndim=2), lead_ok: nd(ndim=3), big: float, thresh: float, tchunk: ti.i32):
+    nt = J.shape[1]
+    no, nu = cost.shape[2], cost.shape[3]
+    nch = (nt + tchunk - 1) // tchunk
+    for item in range(nv * ns * nch):
+        i = item // (ns * nch)
+        r = item - i * (ns * nch)
+        s = r // nch
+        ta = (r - s * nch) * tchunk
+        tb = ti.min(ta + tchunk, nt)
+        acc = ti.Vector([big] * TR)
+        arg = ti.Vector([-1] * TR, dt=ti.i32)
+        jt = ti.Vector([0.0] * (TR * RMAX))
+        if i <= vmax_k:
+            for o in range(no):
+                j = i + offset_min + o
+                if j >= 0 and j <= vmax_k1:
+                    q1 = ti.max(ta, t_first[prof, i, o]) - ta
+                    q2 = ti.min(tb, t_stop[prof, i, o]) - ta
+                    dmin = d_min[prof, i, o]
+                    dlo = ti.max(dmin, -s)
+                    dhi = ti.min(d_max[prof, i, o], ns - 1 - s)
+                    if q1 < q2 and dlo <= dhi:
+                        # Time interpolation of the SoC rows s + d that the BSG levels reach,
+                        # once per offset instead of once per (offset, level).
+                        wt = t_w[prof, i, o]
+                        b1 = ta + t_lo[prof, i, o]
+                        b2 = ta + t_lo2[prof, i, o]
+                        rowbase = ((k + 1) * nv + j) * ns + s
+                        for d in range(dlo, dhi + 1):
+                            off = (d - dmin) * TR
+                            for q in range(q1, q2):
+                                jt[off + q] = (1.0 - wt) * J[rowbase + d, b1 + q] + wt * J[rowbase + d, b2 + q]
+                        for u in range(nu):
+                            if s >= s_first[prof, i, o, u] and s < s_stop[prof, i, o, u]:
+                                ws = s_w[prof, i, o, u]
+                                o1 = (s_lo[prof, i, o, u] - dmin) * TR
+                                o2 = (s_lo2[prof, i, o, u] - dmin) * TR
+                                cc = cost[prof, i, o, u]
+                                code = o * nu + u
+                                for q in range(q1, q2):
+                                    val = cc + (1.0 - ws) * jt[o1 + q] + ws * jt[o2 + q]
                                     better = val < acc[q]
                                     acc[q] = ti.select(better, val, acc[q])
                                     arg[q] = ti.select(better, code, arg[q])
@@ -168,12 +238,13 @@ def _wait_step(J: nd(ndim=2), pol: nd(ndim=2), nv: ti.i32, ns: ti.i32, k: ti.i32
             pol[base + s, t] = -2
 
 
-def solve_shortterm(problem: ShortTermProblem, *, kernel: str = "auto", t_chunk: int = 256,
+def solve_shortterm(problem: ShortTermProblem, *, kernel: str = "auto", t_chunk: int | None = None,
                     wait_kernel: str = "auto", validate: bool = True) -> ShortTermSolution:
     """Backward sweep of the short-term problem on the initialised Taichi backend.
 
-    kernel: ``auto`` (chunk on CPU, point on a GPU), ``chunk`` or ``point``;
-    ``t_chunk``: time points per work item of the chunk kernel (1..256);
+    kernel: ``auto`` (rows on CPU, point on a GPU), ``rows``, ``chunk`` or ``point``;
+    ``t_chunk``: time points per work item of the rows/chunk kernels (None: balanced
+    chunks of at most 128 / 256);
     ``wait_kernel``: ``auto`` (serial on CPU, steps on a GPU), ``serial`` (one
     kernel, serial backward in t) or ``steps`` (one parallel launch per time step). Returns J
     (N+1, nv, ns, nt) with +inf for infeasible and the policy (N, nv, ns, nt)
@@ -183,7 +254,7 @@ def solve_shortterm(problem: ShortTermProblem, *, kernel: str = "auto", t_chunk:
 
     if kernel not in KERNELS:
         raise ConfigError("solve_shortterm", "kernel", f"unknown kernel {kernel!r}", " | ".join(KERNELS))
-    if not 1 <= int(t_chunk) <= TB:
+    if t_chunk is not None and not 1 <= int(t_chunk) <= TB:
         raise ConfigError("solve_shortterm", "t_chunk", f"{t_chunk} is out of range", f"1..{TB}")
     if wait_kernel not in ("auto", "serial", "steps"):
         raise ConfigError("solve_shortterm", "wait_kernel", f"unknown {wait_kernel!r}", "auto | serial | steps")
@@ -196,7 +267,7 @@ def solve_shortterm(problem: ShortTermProblem, *, kernel: str = "auto", t_chunk:
     nv, ns, nt = problem.shape
     cpu = st.is_cpu
     if kernel == "auto":
-        kernel = "chunk" if cpu else "point"
+        kernel = "rows" if cpu else "point"
     tb = sweep_tables(problem, dtype, nt)
     lead_ok = lead_ok_mask(problem)
     move_ok = move_ok_mask(problem).astype(np.int32)
@@ -210,7 +281,19 @@ def solve_shortterm(problem: ShortTermProblem, *, kernel: str = "auto", t_chunk:
     tabs = [to_device(a, cpu) for a in (tb.cost, tb.s_lo, tb.s_lo2, tb.s_w, tb.s_first, tb.s_stop,
                                         tb.t_lo, tb.t_lo2, tb.t_w, tb.t_first, tb.t_stop)]
     mo, lo_d = to_device(move_ok, cpu), to_device(lead_ok.astype(np.int32), cpu)
-    move = _move_chunk if kernel == "chunk" else _move_point
+    if kernel == "rows":
+        feas = tb.s_stop > tb.s_first
+        d_min = np.where(feas, tb.s_lo, 2**20).min(axis=3).astype(np.int32)
+        d_max = np.where(feas, tb.s_lo2, -(2**20)).max(axis=3).astype(np.int32)
+        if np.any(feas.any(axis=3) & (d_max - d_min + 1 > RMAX)):
+            kernel = "chunk"  # SoC changes spread over more rows than the local buffer holds
+        else:
+            tabs += [to_device(d_min, cpu), to_device(d_max, cpu)]
+    cap = TR if kernel == "rows" else TB
+    if t_chunk is None:
+        t_chunk = -(-nt // -(-nt // cap))  # ceil(nt / ceil(nt / cap)): balanced chunks
+    t_chunk = min(int(t_chunk), cap)
+    move = {"rows": _move_rows, "chunk": _move_chunk, "point": _move_point}[kernel]
     prof = np.asarray(problem.stage_profile, dtype=np.int64)
     vmax = np.asarray(problem.v_max_index, dtype=np.int64)
     om = int(problem.offset_min)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from ecotai.kernels import init_backend, reference, solve_longterm, solve_shortterm
@@ -40,7 +42,7 @@ def test_longterm_matches_reference(precision, seed):
     _assert_same(ours, ref, f"longterm seed {seed}")
 
 
-@pytest.mark.parametrize("kernel", ["chunk", "point"])
+@pytest.mark.parametrize("kernel", ["rows", "chunk", "point"])
 @pytest.mark.parametrize("seed", range(6))
 def test_shortterm_matches_reference(precision, kernel, seed):
     rng = np.random.default_rng(100 + seed)
@@ -69,16 +71,26 @@ def test_shortterm_waits_and_windows_exercised(precision):
 def test_wait_kernels_agree(precision):
     """The GPU's per-time-step wait launches equal the CPU's serial wait kernel."""
     p = random_shortterm(np.random.default_rng(3), lead=True)
-    a = solve_shortterm(p, wait_kernel="serial")
+    a = solve_shortterm(p, wait_kernel="serial", kernel="point")
     b = solve_shortterm(p, wait_kernel="steps", kernel="point")
     assert (a.policy == -2).any()
     np.testing.assert_array_equal(a.J, b.J)
     np.testing.assert_array_equal(a.policy, b.policy)
 
 
-def test_shortterm_single_time_point_chunks_agree(precision):
-    p = random_shortterm(np.random.default_rng(7), nt=9)
-    a = solve_shortterm(p, kernel="chunk", t_chunk=1)
-    b = solve_shortterm(p, kernel="chunk", t_chunk=64)
-    np.testing.assert_array_equal(a.J, b.J)
-    np.testing.assert_array_equal(a.policy, b.policy)
+@pytest.mark.parametrize("kernel", ["rows", "chunk"])
+def test_shortterm_chunk_sizes_agree(precision, kernel):
+    p = random_shortterm(np.random.default_rng(7), nt=150)
+    a = solve_shortterm(p, kernel=kernel, t_chunk=1)
+    b = solve_shortterm(p, kernel=kernel, t_chunk=64)
+    c = solve_shortterm(p, kernel=kernel)  # balanced chunks: 2 x 75 (rows), 1 x 150 (chunk)
+    for other in (b, c):
+        np.testing.assert_array_equal(a.J, other.J)
+        np.testing.assert_array_equal(a.policy, other.policy)
+
+
+def test_rows_kernel_falls_back_on_wide_soc_spread(precision):
+    """SoC changes spanning more rows than the rows kernel's buffer still give the reference."""
+    p = random_shortterm(np.random.default_rng(8), ns=20)
+    wide = dataclasses.replace(p, stage_dsoc=p.stage_dsoc * 5.0)  # up to +-12 SoC steps
+    _assert_same(solve_shortterm(wide, kernel="rows"), reference.solve_shortterm(wide), "wide dsoc")
