@@ -125,7 +125,8 @@ def run_simulation(scenario: Scenario, controller, departure_index: int = 0, rec
     lead_mon = SafetyMonitor(scenario, "lead", rm.stop_lines)
     tr: dict[str, list[float]] = {k: [] for k in TRACE_FIELDS}
     info: dict[str, Any] = {"status": "running", "fallbacks": 0, "solve_ms": [], "spat_mismatches": 0,
-                            "max_sumo_drift_m": 0.0, "track_err2": 0.0, "n": 0}
+                            "max_sumo_drift_m": 0.0, "track_err2": 0.0, "n": 0,
+                            "max_overspeed_mps": -math.inf}
     t_start_wall = time.monotonic()
     t_now = 0.0
     ego_start = None
@@ -260,6 +261,7 @@ def _loop(ls, trip, controller, plant, st0, ego_noise, sumo_driven, mon, lead_mo
             if ego_sumo is not None:
                 info["max_sumo_drift_m"] = max(info["max_sumo_drift_m"], abs(ego_sumo.front_m - front))
         info["n"] += 1
+        info["max_overspeed_mps"] = max(info["max_overspeed_mps"], speed - scen.speed_limit_at(min(front, scen.length_m)))
         lead = trip.lead_state(ls)
         contacts = [(c.collider, c.victim) for c in ls.simulation.getCollisions()]
         gap = None if lead is None else lead.rear_m - front
@@ -348,6 +350,7 @@ def _summary(scen, controller, dep, trip, st0, st, ego_start, info, mon, lead_mo
         "max_solve_ms": float(solve.max()) if len(solve) else None,
         "lead_red_light_violations": lead_mon.count("red_light"),
         "lead_stop_sign_violations": lead_mon.count("stop_sign"),
+        "max_overspeed_mps": _fin(info["max_overspeed_mps"]),
         "spat_mismatches": info["spat_mismatches"], "max_sumo_drift_m": float(info["max_sumo_drift_m"]),
         "speed_tracking_rms_mps": float(math.sqrt(info["track_err2"] / info["n"])) if info["n"] else None,
         "engine_starts": int(getattr(st, "engine_starts", 0) - getattr(st0, "engine_starts", 0)) if st else 0,
