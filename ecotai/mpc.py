@@ -33,7 +33,7 @@ from ecotai.config import param
 from ecotai.errors import EcotaiError
 from ecotai.kernels.problems import POLICY_WAIT, ShortTermProblem
 from ecotai.longterm import LongTermPlan
-from ecotai.problem import ProblemSettings, StageModel, StandstillModel, stage_tables
+from ecotai.problem import ProblemSettings, StageModel, StandstillModel, bsg_torques, stage_tables
 from ecotai.safety import GapParams
 
 
@@ -155,18 +155,16 @@ class ShortTermMpc:
             return hit
         g = self.lt.grids
         v = g.v_grid
-        j = np.arange(g.no) + 0  # offsets relative to i0 are applied by the caller
-        del j
-        # evaluate from v0 to every grid speed, reuse stage_tables' rules via a one-row grid trick
+        # moves from v0 to every grid speed
         v1 = v[None, :, None]
         dd = np.full((1, 1, 1), key[0])
         gr = np.full((1, 1, 1), grade)
-        u = g.bsg_levels_nm[None, None, :]
         v0a = np.full((1, 1, 1), max(v0, 0.0))
         fs = self._first_settings
         accel = (v1**2 - v0a**2) / (2 * dd)
-        shape = np.broadcast_shapes(v1.shape, u.shape)
         v1e = np.where((v0a < 1e-6) & (v1 == 0), 0.1, v1)
+        u = bsg_torques(self.model, g, v0a[..., 0], v1e[..., 0], dd[..., 0], gr[..., 0])
+        shape = np.broadcast_shapes(v1.shape, u.shape)
         fuel, dt, dsoc, feas = self.model(np.broadcast_to(v0a, shape), np.broadcast_to(v1e, shape),
                                           np.broadcast_to(dd, shape), np.broadcast_to(gr, shape),
                                           np.broadcast_to(u, shape))
@@ -178,7 +176,8 @@ class ShortTermMpc:
         dsoc = np.where(ok, dsoc, 0.0)[0]
         dt_kin = 2 * key[0] / np.maximum(v0a[0, 0, 0] + v, 1e-12)
         dt_kin = np.where((v0a[0, 0, 0] < 1e-6) & (v == 0), np.inf, dt_kin)
-        out = (cost, dsoc, dt_kin, np.where(ok, fuel, np.inf)[0])  # [nv_next, nu], .., [nv_next]
+        tq = np.where(ok, np.broadcast_to(u, shape), 0.0)[0]
+        out = (cost, dsoc, dt_kin, np.where(ok, fuel, np.inf)[0], tq)  # [nv_next, nu] / [nv_next]
         if len(self._first_cache) > 4096:
             self._first_cache.clear()
         self._first_cache[key] = out
@@ -240,6 +239,8 @@ class ShortTermMpc:
             reach = lp[-1] - self.gap.d0_m - ms.gap_margin_m - 0.5
             k_reach = int(np.searchsorted(pos, reach, side="right") - 1)
             kN = min(kN, k_reach)
+        if kN in served_stops and kN > k_first:
+            kN -= 1  # J_LT at a stop line admits only v = 0; end the horizon before a served one
         if kN < k_first + (1 if starts_at_boundary else 0):
             return "blocked"
         gk = np.arange(k_first, kN + 1)  # global boundaries in the horizon (after the first)
@@ -256,7 +257,7 @@ class ShortTermMpc:
             rest_prof = rg.stage_profile[k1:kN]
             glob = np.concatenate([[-1], gk])
         N = len(bpos) - 1
-        cost_row, dsoc_row, dt_row, fuel_row = self._first_stage_row(first_len, first_grade, v0)
+        cost_row, dsoc_row, dt_row, fuel_row, tq_row = self._first_stage_row(first_len, first_grade, v0)
         # the first stage is an extra profile P0 whose row i0 holds the moves from v0
         t = lt.tables
         P0 = t.stage_cost.shape[0]
@@ -270,6 +271,8 @@ class ShortTermMpc:
         c0[0, i0] = np.where(jin[:, None], cost_row[jc], np.inf)
         d0[0, i0] = np.where(jin[:, None], dsoc_row[jc], 0.0)
         dt0[0, i0] = np.where(jin, dt_row[jc], np.inf)
+        b0 = np.zeros((1, nv, no, nu))
+        b0[0, i0] = np.where(jin[:, None], tq_row[jc], 0.0)
         stage_cost = np.concatenate([t.stage_cost, c0])
         stage_dsoc = np.concatenate([t.stage_dsoc, d0])
         stage_dt = np.concatenate([t.stage_dt, dt0])
@@ -312,7 +315,7 @@ class ShortTermMpc:
             v_max_index=vmax, terminal_cost=lt.terminal_cost(int(glob[-1])),
             boundary_position_m=bpos, window_start=wst, window_end=wen,
             wait_cost=self.wait_cost, wait_dsoc=self.wait_dsoc, **lead_kw)
-        meta = dict(k_global=glob, t_offset_s=t_off, t0_abs=t0_abs, i0=i0, soc0=soc0,
+        meta = dict(stage_bsg_nm=np.concatenate([t.stage_bsg_nm, b0]), k_global=glob, t_offset_s=t_off, t0_abs=t0_abs, i0=i0, soc0=soc0,
                     fuel_row=fuel_row, lead_time_s=lt_abs, lead_position_m=lp)
         return prob, meta
 
@@ -352,7 +355,7 @@ class ShortTermMpc:
         t1 = time.perf_counter()
         J, _ = self.solve_problem(prob)
         t2 = time.perf_counter()
-        out = rollout(prob, J, meta["i0"], meta["soc0"], 0.0, self.lt.grids.bsg_levels_nm)
+        out = rollout(prob, J, meta["i0"], meta["soc0"], 0.0, meta["stage_bsg_nm"])
         n = len(out["speed_mps"])
         pos = prob.boundary_position_m[:n]
         tt = out["time_s"] + meta["t0_abs"]
@@ -377,12 +380,13 @@ def _interp_st(Jk: np.ndarray, soc_grid, t_grid, soc, t) -> np.ndarray:
     out = []
     for q, grid, n in ((soc, soc_grid, ns), (t, t_grid, nt)):
         x = (np.asarray(q, float) - grid[0]) / (grid[1] - grid[0])
+        x = np.where(np.isfinite(x), x, -1.0)
         lo = np.floor(x)
         w = x - lo
         up = w > 1 - 1e-6
         lo = np.where(up, lo + 1, lo)
         w = np.where(up | (w < 1e-6), 0.0, w)
-        ok = np.isfinite(x) & (lo >= 0) & (lo + (w > 0) <= n - 1)
+        ok = (lo >= 0) & (lo + (w > 0) <= n - 1)
         out.append((np.clip(lo, 0, n - 1).astype(int), np.clip(lo + 1, 0, n - 1).astype(int), w, ok))
     (s1, s2, ws, oks), (t1, t2, wt, okt) = out
     lead = np.arange(Jk.shape[0]) if Jk.ndim == 3 else None
@@ -400,7 +404,7 @@ def _interp_st(Jk: np.ndarray, soc_grid, t_grid, soc, t) -> np.ndarray:
 
 
 def rollout(prob: ShortTermProblem, J: np.ndarray, i0: int, soc0: float, t0: float,
-            bsg_levels_nm: np.ndarray) -> dict:
+            stage_bsg_nm: np.ndarray) -> dict:
     """Forward pass from (i0, soc0, t0) re-minimizing one step against J at the exact state.
 
     SoC and time stay off-grid (J interpolated as in the sweep); windows are
@@ -451,7 +455,7 @@ def rollout(prob: ShortTermProblem, J: np.ndarray, i0: int, soc0: float, t0: flo
             rows.append((v[i], soc, t_arr, t, 0.0))
             break
         o, u = np.unravel_index(int(np.argmin(val)), val.shape)
-        rows.append((v[i], soc, t_arr, t, float(bsg_levels_nm[u])))
+        rows.append((v[i], soc, t_arr, t, float(stage_bsg_nm[p, i, o, u])))
         cost += float(c[o, u])
         soc = float(s1[o, u])
         t = float(t1[o, u])

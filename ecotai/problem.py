@@ -55,6 +55,11 @@ class ProblemSettings:
     """SoC grid half-width around the trip's start SoC, clipped to the battery window [-]."""
     nu: int = param(5, "-", low=1, high=41)
     """Number of BSG torque levels, from the generating to the motoring limit [-]."""
+    bsg_relative: bool = param(True)
+    """BSG level u is a fraction (−1..1) of the limit at the stage's engine speed (True) or a
+    fixed crank torque between the peak limits (False) [-]."""
+    bsg_limit_use: float = param(0.95, "-", low=0.1, high=1.0)
+    """Share of the speed-dependent BSG limit the extreme relative levels use [-]."""
     dd_m: float = param(10.0, "m", low=1.0, high=100.0)
     """Nominal stage length Δd [m]."""
     min_stage_m: float = param(3.0, "m", low=0.1, high=50.0)
@@ -151,10 +156,12 @@ class Grids:
     soc_grid: np.ndarray
     """SoC grid, uniform [-]."""
     bsg_levels_nm: np.ndarray
-    """BSG crankshaft torque of each level u (+ motoring, − generating) [N m]."""
-    offset_min: int
+    """BSG crankshaft torque of each level u at the peak limits (+ motoring, − generating) [N m]."""
+    bsg_fractions: np.ndarray | None = None
+    """With relative levels: fraction of the speed-dependent limit of each level u (−1..1)."""
+    offset_min: int = 0
     """Next-velocity offset of o = 0: j = i + offset_min + o."""
-    no: int
+    no: int = 1
     """Number of next-velocity offsets."""
 
     @property
@@ -196,8 +203,26 @@ def make_grids(settings: ProblemSettings, v_top_mps: float, soc_start: float,
     down = math.sqrt(2 * settings.decel_max_mps2 * max_stage_m)
     off_max = min(int(math.ceil(up / dv)), nv - 1)
     off_min = -min(int(math.ceil(down / dv)), nv - 1)
-    return Grids(v_grid=v_grid, soc_grid=soc_grid, bsg_levels_nm=levels,
+    fr = None
+    if settings.bsg_relative and len(levels) > 1:
+        fr = np.where(levels < 0, levels / min(gen, -1e-9), levels / max(mot, 1e-9))
+        fr = np.where(levels < 0, -np.abs(fr), np.abs(fr)) * settings.bsg_limit_use
+    return Grids(v_grid=v_grid, soc_grid=soc_grid, bsg_levels_nm=levels, bsg_fractions=fr,
                  offset_min=off_min, no=off_max - off_min + 1)
+
+
+def bsg_torques(model: StageModel, grids: Grids, v0, v1, dd, grade) -> np.ndarray:
+    """Crank BSG torque of every level for the moves (v0, v1, dd, grade) [..., nu] [N m].
+
+    Fixed levels, or with relative levels the fraction times the generating /
+    motoring limit at the move's engine speed (``model.bsg_limits``).
+    """
+    shape = np.broadcast_shapes(np.shape(v0), np.shape(v1), np.shape(dd), np.shape(grade))
+    if grids.bsg_fractions is None or not hasattr(model, "bsg_limits"):
+        return np.broadcast_to(grids.bsg_levels_nm, shape + (len(grids.bsg_levels_nm),))
+    gen, mot = model.bsg_limits(*(np.broadcast_to(a, shape) for a in (v0, v1, dd, grade)))
+    f = grids.bsg_fractions
+    return np.where(f < 0, -f * np.asarray(gen)[..., None], f * np.asarray(mot)[..., None])
 
 
 @dataclass
@@ -212,6 +237,8 @@ class ProfileTables:
     """[P, nv, no] travel time over the stage [s] (+inf for 0→0)."""
     stage_fuel_g: np.ndarray
     """[P, nv, no, nu] fuel over the stage [g] (for reporting plans)."""
+    stage_bsg_nm: np.ndarray
+    """[P, nv, no, nu] BSG crank torque of each level [N m] (what the plan commands)."""
 
 
 def stage_tables(model: StageModel, grids: Grids, settings: ProblemSettings,
@@ -232,14 +259,14 @@ def stage_tables(model: StageModel, grids: Grids, settings: ProblemSettings,
     jc = np.clip(j, 0, nv - 1)
     v0 = v[i][None, :, :, None] * np.ones((1, 1, no, 1))
     v1 = v[jc][None, :, :, None]
-    u = grids.bsg_levels_nm[None, None, None, :]
+    v1_eval = np.where((v0 == 0) & (v1 == 0), 0.1, v1)
+    u = bsg_torques(model, grids, v0[..., 0], v1_eval[..., 0], dd[..., 0], gr[..., 0])
     accel = (v1**2 - v0**2) / (2 * dd)
     ok = (in_grid[None, :, :, None]
           & ~((v0 == 0) & (v1 == 0))
           & (accel <= settings.accel_max_mps2 + 1e-9)
           & (accel >= -settings.decel_max_mps2 - 1e-9))
     # evaluate the model only at moving, finite combinations (0->0 gives dt = inf)
-    v1_eval = np.where((v0 == 0) & (v1 == 0), 0.1, v1)
     shape = np.broadcast_shapes(dd.shape, v0.shape, v1.shape, u.shape)
     fuel, dt, dsoc, feas = model(np.broadcast_to(v0, shape), np.broadcast_to(v1_eval, shape),
                                  np.broadcast_to(dd, shape), np.broadcast_to(gr, shape),
@@ -256,7 +283,8 @@ def stage_tables(model: StageModel, grids: Grids, settings: ProblemSettings,
     dt_out = np.where(in_grid[None] & ~((v0[..., 0] == 0) & (v1[..., 0] == 0)),
                       np.broadcast_to(dt_kin, ok.shape[:3]), np.inf)
     return ProfileTables(stage_cost=cost, stage_dsoc=dsoc, stage_dt=dt_out,
-                         stage_fuel_g=np.where(ok, fuel, np.inf))
+                         stage_fuel_g=np.where(ok, fuel, np.inf),
+                         stage_bsg_nm=np.where(ok, np.broadcast_to(u, shape), 0.0))
 
 
 @dataclass
@@ -347,12 +375,20 @@ def build_route_grid(route: RouteData, settings: ProblemSettings) -> RouteGrid:
 
 def vehicle_stage_model(params) -> StageModel:
     """The stage model of ``ecotai.vehicle``'s ``quasi_static`` for ``params``."""
+    from ecotai.vehicle.bsg import crank_torque_limits_nm
     from ecotai.vehicle.quasistatic import quasi_static
 
     def model(v0, v1, dd, grade, bsg):
         r = quasi_static(params, v0, v1, dd, grade, bsg)
         return r.fuel_g, r.dt_s, r.dsoc, r.feasible
 
+    def bsg_limits(v0, v1, dd, grade):
+        """(generating < 0, motoring > 0) crank limits at the move's engine speed [N m]."""
+        r = quasi_static(params, v0, v1, dd, grade, 0.0)
+        mot, gen = crank_torque_limits_nm(params.bsg, r.engine_speed_rpm)
+        return -np.asarray(gen), np.asarray(mot)
+
+    model.bsg_limits = bsg_limits
     return model
 
 

@@ -62,6 +62,8 @@ class EcoSettings:
     """The target speed is the plan's speed this far ahead, at least one call period [s]."""
     stop_approach_m: float = param(10.0, "m", low=1.0, high=50.0)
     """Within this distance of an unserved stop line the speed is capped by a stopping profile [m]."""
+    command_bsg: bool = param(True)
+    """Send the plan's BSG torque to the plant (False: the baseline ECM splits the torque) [-]."""
     stop_target_m: float = param(1.5, "m", low=0.0, high=5.0)
     """The stopping profile ends this far before a stop sign's line [m]."""
 
@@ -107,12 +109,15 @@ class EcoController:
     uses_sumo_driver = False
 
     def __init__(self, predictor: str = "gru", settings: EcoSettings | None = None, vehicle=None,
-                 predictor_obj=None):
+                 predictor_obj=None, solve_period_s: float | None = None):
         if predictor not in PREDICTORS:
             raise EcotaiError(f"--predictor: {predictor!r} is not a predictor (allowed: one of "
                               f"{', '.join(PREDICTORS)})")
         self.predictor = predictor
         self.settings = settings or EcoSettings()
+        #: MPC re-solve period [s]; None = the scenario's control period. The controller may be
+        #: called more often (e.g. every 0.1 s step): between solves it follows the stored plan.
+        self.solve_period_s = solve_period_s
         self._vehicle = vehicle
         self._predictor_obj = predictor_obj
         self.events: list[FallbackEvent] = []
@@ -124,9 +129,9 @@ class EcoController:
     def reset(self, scenario, departure_index: int) -> None:
         """Prepare a trip: validate the scenario, build the predictor, clear the state."""
         st = self.settings
-        if abs(scenario.control_period_s - st.mpc.control_period_s) > 1e-9:
-            st = dataclasses.replace(st, mpc=dataclasses.replace(st.mpc, control_period_s=float(
-                scenario.control_period_s)))
+        period = float(self.solve_period_s or scenario.control_period_s)
+        if abs(period - st.mpc.control_period_s) > 1e-9:
+            st = dataclasses.replace(st, mpc=dataclasses.replace(st.mpc, control_period_s=period))
             self.settings = st
         check_scenario(scenario, st)
         self.scenario = scenario
@@ -309,7 +314,7 @@ class EcoController:
                 target, bsg = min(obs.speed_mps, obs.speed_limit_mps), None
             else:
                 target = self.plan.speed_at(obs.time_s + max(st.lookahead_s, hold))
-                bsg = self.plan.bsg_at(obs.time_s)
+                bsg = self.plan.bsg_at(obs.time_s) if st.command_bsg else None
                 plan_dict = self._plan_dict(self.plan)
         if pend is not None:
             # stopping profile to the stop sign, as the speed wanted one call period ahead

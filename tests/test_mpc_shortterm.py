@@ -1,0 +1,139 @@
+"""Short-term MPC: signal windows, the predicted-lead gap, a blocking stopped lead,
+Taichi against the NumPy reference on problems built from the real vehicle."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from ecotai.kernels import reference as kref
+
+from ecotai.longterm import plan_longterm
+from ecotai.mpc import LeadForecast, MpcSettings, ShortTermMpc, SignalInfo
+from ecotai.problem import (
+    ProblemSettings,
+    RouteData,
+    vehicle_bsg_limits_nm,
+    vehicle_soc_bounds,
+    vehicle_stage_model,
+    vehicle_standstill_model,
+)
+from ecotai.safety import GapParams
+
+ROUTE = RouteData(length_m=600.0, segments=((0.0, 600.0, 14.0, 0.0),), stop_signs_m=(590.0,),
+                  signals_m=(300.0,))
+PS = ProblemSettings(dv_mps=1.0, ns=5, nu=3, soc_halfspan=0.04)
+MS = MpcSettings(horizon_stages=14, dt_grid_s=1.0, horizon_time_s=60.0, backend="numpy",
+                 precision="f64")
+GAP = GapParams()
+
+
+@pytest.fixture(scope="module")
+def mpc():
+    from ecotai.vehicle.params import load_vehicle
+
+    veh = load_vehicle()
+    model = vehicle_stage_model(veh)
+    lt = plan_longterm(ROUTE, model, PS, 0.55, vehicle_soc_bounds(veh), vehicle_bsg_limits_nm(veh),
+                       solver=kref.solve_longterm)
+    return ShortTermMpc(lt, model, vehicle_standstill_model(veh), PS, MS, GAP)
+
+
+def _crossing_time(plan, x_line):
+    k = int(np.argmin(np.abs(plan.position_m - x_line)))
+    assert abs(plan.position_m[k] - x_line) < 1e-6
+    return plan.depart_s[k], plan.speed_mps[k]
+
+
+def test_red_light_plan_crosses_only_in_green(mpc):
+    now = 100.0
+    line = 300.0 - PS.stop_setback_m
+    # red now, green from now + 25 s: at 12 m/s the ego would arrive after ~8 s
+    sig = SignalInfo(300.0, ((now + 25.0, now + 60.0),))
+    plan = mpc.plan(now, 200.0, 12.0, 0.55, [sig], None)
+    assert plan.feasible
+    t_cross, _ = _crossing_time(plan, line)
+    assert t_cross >= now + 25.0 + MS.green_start_margin_s - 1e-6
+    assert t_cross <= now + 60.0 - MS.green_end_margin_s + 1e-6
+    assert np.all(plan.speed_mps <= 14.0 + 1e-9)
+    # the same without the signal goes through earlier
+    free = mpc.plan(now, 200.0, 12.0, 0.55, [], None)
+    assert _crossing_time(free, line)[0] < t_cross
+
+
+def test_missed_green_waits_for_the_next_one(mpc):
+    now = 10.0
+    line = 300.0 - PS.stop_setback_m
+    # green now but ending in 3 s (too soon to reach the line 98 m away); next green in 40 s
+    sig = SignalInfo(300.0, ((now, now + 3.0), (now + 40.0, now + 80.0)))
+    plan = mpc.plan(now, 200.0, 10.0, 0.55, [sig], None)
+    assert plan.feasible
+    t_cross, _ = _crossing_time(plan, line)
+    assert t_cross >= now + 40.0 + MS.green_start_margin_s - 1e-6
+
+
+def test_plan_keeps_safe_gap_to_predicted_lead(mpc):
+    now = 0.0
+    x0, v0 = 100.0, 12.0
+    lead = LeadForecast(position_m=x0 + 60.0, speed_mps=8.0, pred_speed_mps=np.full(50, 8.0))
+    plan = mpc.plan(now, x0, v0, 0.55, [], lead)
+    assert plan.feasible
+    lead_at = np.interp(plan.time_s, plan.lead_time_s, plan.lead_position_m)
+    vl = 8.0
+    for x, t, v, xl in zip(plan.position_m, plan.time_s, plan.speed_mps, lead_at, strict=True):
+        if t <= now:
+            continue
+        d_safe = max(GAP.d0_m, GAP.safe_gap_m(v, vl)) + MS.gap_margin_m
+        assert xl - x >= d_safe - 1e-6
+    # the lead slows the ego down compared with a free road
+    free = mpc.plan(now, x0, v0, 0.55, [], None)
+    assert plan.time_s[-1] - plan.time_s[0] > 0
+    assert np.mean(plan.speed_mps) < np.mean(free.speed_mps)
+
+
+def test_stopped_lead_close_ahead_holds_the_ego(mpc):
+    lead = LeadForecast(position_m=108.0, speed_mps=0.0, pred_speed_mps=np.zeros(50))
+    plan = mpc.plan(50.0, 100.0, 0.0, 0.55, [], lead)
+    assert plan.feasible and np.all(plan.speed_mps == 0.0)
+    # moving fast towards it there is no feasible plan: the safety layer must act
+    plan = mpc.plan(50.0, 100.0, 12.0, 0.55, [], lead)
+    assert not plan.feasible
+
+
+def test_stop_sign_is_a_stop_unless_served(mpc):
+    k_stop = mpc.lt.route_grid.stop_boundaries[-1]
+    plan = mpc.plan(0.0, 450.0, 12.0, 0.58, [], None)
+    assert plan.feasible
+    x_stop = mpc.lt.route_grid.boundary_position_m[k_stop]
+    k = int(np.argmin(np.abs(plan.position_m - x_stop)))
+    assert plan.speed_mps[k] == 0.0
+    served = mpc.plan(0.0, 450.0, 12.0, 0.58, [], None, served_stops=(k_stop,))
+    k = int(np.argmin(np.abs(served.position_m - x_stop)))
+    assert served.speed_mps[k] > 0.0
+
+
+def test_taichi_equals_reference_on_a_built_problem(mpc):
+    from ecotai.kernels import solve_shortterm
+
+    sig = SignalInfo(300.0, ((20.0, 45.0),))
+    lead = LeadForecast(position_m=200.0, speed_mps=9.0, pred_speed_mps=np.linspace(9.0, 6.0, 50))
+    prob, _ = mpc.build(0.0, 150.0, 11.3, 0.553, [sig], lead, ())
+    ref = kref.solve_shortterm(prob)
+    ti = solve_shortterm(prob)
+    fin = np.isfinite(ref.J)
+    assert fin.any()
+    assert np.array_equal(fin, np.isfinite(ti.J))
+    assert np.allclose(ti.J[fin], ref.J[fin], rtol=1e-4, atol=1e-4)
+
+
+def test_horizon_follows_settings(mpc):
+    prob, meta = mpc.build(0.0, 123.0, 10.0, 0.55, [], None, ())
+    assert prob.n_stages == MS.horizon_stages
+    assert prob.boundary_position_m[0] == pytest.approx(123.0)
+    assert prob.t_grid[-1] == pytest.approx(MS.horizon_time_s)
+    # first stage starts from the actual speed: its row is the start index's
+    assert meta["i0"] == 10
+    ms2 = dataclasses.replace(MS, horizon_stages=5)
+    m2 = ShortTermMpc(mpc.lt, mpc.model, lambda d: (0.0, 0.0), PS, ms2, GAP)
+    assert m2.build(0.0, 123.0, 10.0, 0.55, [], None, ())[0].n_stages == 5

@@ -1,0 +1,161 @@
+"""Problem builder and long-term plan: route grid, grids, stage tables, the long-term DP.
+
+The long-term DP is checked against an independent plain NumPy DP written from
+the contract (tests/eco_numpy_dp.py) and against the kernels' reference.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from eco_numpy_dp import solve_longterm as indep_longterm  # noqa: E402
+from ecotai.kernels import reference as kref
+
+from ecotai.errors import ConfigError, EcotaiError
+from ecotai.longterm import plan_longterm
+from ecotai.problem import (
+    ProblemSettings,
+    RouteData,
+    build_route_grid,
+    make_grids,
+    route_from_scenario,
+    stage_tables,
+    vehicle_bsg_limits_nm,
+    vehicle_soc_bounds,
+    vehicle_stage_model,
+)
+
+
+@pytest.fixture(scope="module")
+def vehicle():
+    from ecotai.vehicle.params import load_vehicle
+
+    return load_vehicle()
+
+
+ROUTE = RouteData(length_m=400.0, segments=((0.0, 200.0, 15.0, 0.0), (200.0, 400.0, 12.0, 0.02)),
+                  stop_signs_m=(30.0, 390.0), signals_m=(250.0,))
+SMALL = ProblemSettings(dv_mps=1.0, ns=5, nu=3, soc_halfspan=0.04)
+
+
+def test_route_grid_puts_events_on_boundaries():
+    rg = build_route_grid(ROUTE, SMALL)
+    pos = rg.boundary_position_m
+    back = SMALL.stop_setback_m
+    for x in (30.0 - back, 390.0 - back, 250.0 - back, 200.0, 0.0, 400.0):
+        assert np.min(np.abs(pos - x)) < 1e-9
+    assert np.all(np.diff(pos) >= SMALL.min_stage_m - 1e-9)
+    assert np.all(np.diff(pos) <= SMALL.dd_m + SMALL.min_stage_m + 1e-9)
+    # stop lines admit only v = 0; speed caps follow the segments
+    for k in rg.stop_boundaries:
+        assert rg.speed_cap_mps[k] == 0.0
+    k250 = rg.signal_boundaries[0]
+    assert rg.speed_cap_mps[k250] == pytest.approx(12.0)
+    # stages share profiles: far fewer profiles than stages, and each matches its stage
+    assert len(rg.profile_length_m) < len(rg.stage_length_m) / 3
+    assert np.allclose(rg.profile_length_m[rg.stage_profile], rg.stage_length_m, atol=1e-3)
+    assert np.allclose(rg.profile_grade[rg.stage_profile], rg.stage_grade)
+
+
+def test_grids_place_start_soc_on_a_node_and_span_bsg_limits(vehicle):
+    lo, hi = vehicle_soc_bounds(vehicle)
+    gen, mot = vehicle_bsg_limits_nm(vehicle)
+    assert gen < 0 < mot
+    g = make_grids(ProblemSettings(), 20.1, 0.5537, (lo, hi), (gen, mot), 10.0)
+    assert np.min(np.abs(g.soc_grid - 0.5537)) < 1e-12
+    assert g.v_grid[0] == 0 and g.v_grid[-1] >= 20.1
+    assert g.bsg_levels_nm[0] == pytest.approx(gen) and g.bsg_levels_nm[-1] == pytest.approx(mot)
+    assert 0.0 in g.bsg_levels_nm
+    # offsets reach 0 -> sqrt(2 a dd) and back
+    assert g.offset_min * g.dv <= -np.sqrt(2 * 2.0 * 10.0) + 1e-9
+
+
+def test_stage_tables_physics(vehicle):
+    s = ProblemSettings(dv_mps=1.0, ns=5, nu=5)
+    g = make_grids(s, 15.0, 0.55, vehicle_soc_bounds(vehicle), vehicle_bsg_limits_nm(vehicle), 10.0)
+    t = stage_tables(vehicle_stage_model(vehicle), g, s, [10.0], [0.0])
+    i0, om = 0, g.offset_min
+    # 0 -> 0 is infeasible, 0 -> 1 m/s is feasible with the zero BSG level
+    u0 = int(np.argmin(np.abs(g.bsg_levels_nm)))
+    assert np.all(np.isinf(t.stage_cost[0, i0, 0 - om]))
+    assert np.isfinite(t.stage_cost[0, i0, 1 - om, u0])
+    # comfort bound: 10 -> 15 m/s in 10 m needs 6.25 m/s^2: infeasible
+    assert np.all(np.isinf(t.stage_cost[0, 10, 5 - om]))
+    # cruise at 12 m/s: generating charges (dsoc > 0) and costs fuel
+    c = 12
+    fuel = t.stage_fuel_g[0, c, -om]
+    dsoc = t.stage_dsoc[0, c, -om]
+    ok = np.isfinite(fuel)
+    assert ok[u0]
+    gen_ok = [u for u in range(len(g.bsg_levels_nm)) if ok[u] and g.bsg_levels_nm[u] < 0]
+    assert gen_ok
+    assert all(dsoc[u] > 0 for u in gen_ok) and all(fuel[u] > fuel[u0] for u in gen_ok)
+    # accelerating 12 -> 13 m/s: assisting discharges and saves fuel
+    fa, da = t.stage_fuel_g[0, c, 1 - om], t.stage_dsoc[0, c, 1 - om]
+    mot_ok = [u for u in range(len(g.bsg_levels_nm)) if np.isfinite(fa[u]) and g.bsg_levels_nm[u] > 0]
+    assert mot_ok
+    assert all(da[u] < da[u0] and fa[u] < fa[u0] for u in mot_ok)
+    # stage time is kinematic: 2 dd / (v0 + v1)
+    assert t.stage_dt[0, c, -om] == pytest.approx(10.0 / 12.0)
+    # cost = gamma fuel + (1 - gamma) dt
+    assert t.stage_cost[0, c, -om, u0] == pytest.approx(s.gamma * fuel[u0] + (1 - s.gamma) * 10 / 12)
+
+
+def test_longterm_matches_independent_dp_and_kernels(vehicle):
+    model = vehicle_stage_model(vehicle)
+    args = (ROUTE, model, SMALL, 0.55, vehicle_soc_bounds(vehicle), vehicle_bsg_limits_nm(vehicle))
+    plan = plan_longterm(*args, solver=kref.solve_longterm)
+    p = plan.problem
+    J2, _ = indep_longterm(p.v_grid, p.soc_grid, p.stage_cost, p.stage_dsoc, p.stage_profile,
+                           p.v_max_index, p.terminal_cost, p.offset_min)
+    fin = np.isfinite(plan.J)
+    assert np.array_equal(fin, np.isfinite(J2))
+    assert np.allclose(plan.J[fin], J2[fin], rtol=1e-9)
+    # the start (v = 0, SoC = start) is feasible; the charge-sustaining end holds
+    k_soc = int(np.argmin(np.abs(p.soc_grid - 0.55)))
+    assert np.isfinite(plan.J[0, 0, k_soc])
+    prof = plan.greedy_profile()
+    assert prof["feasible"]
+    assert prof["soc"][-1] >= 0.55 - 1e-9
+    # stops at both stop lines, never above the limit
+    for k in plan.route_grid.stop_boundaries:
+        assert prof["speed_mps"][k] == 0.0
+    assert np.all(prof["speed_mps"] <= plan.route_grid.limit_cap_mps + 1e-9)
+    # the Taichi sweep agrees with the reference
+    plan_ti = plan_longterm(*args, backend="cpu")
+    fin2 = np.isfinite(plan_ti.J)
+    assert np.array_equal(fin, fin2)
+    assert np.allclose(plan_ti.J[fin], plan.J[fin], rtol=1e-4)
+
+
+def test_gamma_trades_fuel_for_time(vehicle):
+    model = vehicle_stage_model(vehicle)
+    out = []
+    for gamma in (0.2, 0.95):
+        s = ProblemSettings(dv_mps=1.0, ns=5, nu=3, soc_halfspan=0.04, gamma=gamma)
+        plan = plan_longterm(ROUTE, model, s, 0.55, vehicle_soc_bounds(vehicle),
+                             vehicle_bsg_limits_nm(vehicle), solver=kref.solve_longterm)
+        prof = plan.greedy_profile()
+        out.append((prof["time_s"][-1], prof["fuel_g"][-1]))
+    (t_fast, f_fast), (t_eco, f_eco) = out
+    assert t_fast < t_eco and f_eco < f_fast
+
+
+def test_bad_route_settings_are_clear_errors():
+    with pytest.raises(ConfigError, match="speed limit of 0"):
+        RouteData(length_m=100.0, segments=((0.0, 100.0, 0.0, 0.0),)).validate("x.toml")
+    with pytest.raises(ConfigError, match="off the route"):
+        RouteData(length_m=100.0, segments=((0.0, 100.0, 10.0, 0.0),), signals_m=(150.0,)).validate()
+    with pytest.raises(EcotaiError):
+        make_grids(SMALL, 0.0, 0.5, (0.3, 0.8), (-10, 10), 10.0)
+
+
+def test_route_from_scenario_matches_route19():
+    from ecotai.scenario import load_scenario
+
+    sc = load_scenario("route19")
+    r = route_from_scenario(sc)
+    assert r.length_m == sc.length_m
+    assert len(r.signals_m) == len(sc.signals) and len(r.stop_signs_m) == len(sc.stop_signs)
+    assert r.speed_limit_at(4500.0) == pytest.approx(sc.speed_limit_at(4500.0))
+    assert r.grade_at(4500.0) == pytest.approx(sc.grade_at(4500.0))
