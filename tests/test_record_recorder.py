@@ -104,6 +104,9 @@ def test_scalars_need_a_time(tmp_path):
 def test_folder_path_is_a_user_error(tmp_path):
     with pytest.raises(EcotaiError, match="folder"):
         Recorder(tmp_path)
+    (tmp_path / "file").write_text("")
+    with pytest.raises(EcotaiError, match="cannot create the folder"):
+        Recorder(tmp_path / "file" / "run.rrd")
 
 
 @pytest.mark.parametrize(
