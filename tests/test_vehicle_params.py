@@ -79,3 +79,25 @@ def test_partial_file_takes_defaults(tmp_path):
     p = load_vehicle(_write(tmp_path, "[body]\nmass_kg = 1700.0\n"))
     assert p.body.mass_kg == 1700.0
     assert p.transmission.final_drive_ratio == pytest.approx(3.2)
+
+
+def test_every_parameter_has_a_unit_and_a_docstring():
+    import ast
+    import inspect
+
+    from ecotai.vehicle import params as mod
+
+    tree = ast.parse(inspect.getsource(mod))
+    classes = {n.name: n for n in tree.body if isinstance(n, ast.ClassDef)}
+    for cls in (mod.Body, mod.Transmission, mod.Engine, mod.Bsg, mod.Battery, mod.Auxiliary,
+                mod.EcmParams, mod.DriverParams, mod.VehicleParams):
+        body = classes[cls.__name__].body
+        documented = {
+            stmt.target.id for stmt, nxt in zip(body, body[1:], strict=False)
+            if isinstance(stmt, ast.AnnAssign) and isinstance(nxt, ast.Expr) and isinstance(nxt.value, ast.Constant)
+        }
+        for f in dataclasses.fields(cls):
+            assert f.name in documented, f"{cls.__name__}.{f.name} has no docstring"
+            if not dataclasses.is_dataclass(f.type if isinstance(f.type, type) else object):
+                assert "unit" in f.metadata or f.name in {"body", "transmission", "engine", "bsg", "battery",
+                                                          "aux", "ecm", "driver"}, f.name

@@ -133,3 +133,21 @@ def test_max_accel_and_comfort_limits():
     assert 3.0 < a[0] < 8.0 and 3.0 < a[1] < 8.0 and a[1] > a[2] > 0.3
     assert ego.comfort_accel_mps2 == P.driver.comfort_accel_mps2
     assert ego.max_accel_mps2(10.0) > EgoVehicle(P_CONV).max_accel_mps2(10.0)
+
+
+def test_long_steps_are_substepped_and_misses_reported():
+    fine, coarse = EgoVehicle(P_CONV), EgoVehicle(P_CONV)
+    fine.reset(speed_mps=10.0)
+    coarse.reset(speed_mps=10.0)
+    for k in range(1, 51):
+        s_f = fine.step(10.0 + 0.1 * k, 0.1)
+        if k % 10 == 0:
+            s_c = coarse.step(10.0 + 0.1 * k, 1.0)
+    assert s_c.time_s == pytest.approx(s_f.time_s)
+    assert s_c.speed_mps == pytest.approx(s_f.speed_mps, abs=1e-6)
+    assert s_c.fuel_g == pytest.approx(s_f.fuel_g, rel=1e-6)
+    # A target the powertrain cannot reach is a trace miss, not an error.
+    ego = EgoVehicle(P_CONV)
+    ego.reset(speed_mps=5.0)
+    s = ego.step(30.0, 0.5)
+    assert s.trace_miss and 5.0 < s.speed_mps < 10.0 and s.engine_torque_nm > 0.9 * 250

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import dataclasses
+import math
+
 import numpy as np
 
 from ecotai.vehicle import road_load
@@ -11,6 +14,9 @@ from ecotai.vehicle.params import VehicleParams
 from ecotai.vehicle.plant import ForwardPlant, PlantState
 from ecotai.vehicle.quasistatic import max_traction_force_n
 
+#: Longest plant integration step; longer ``step`` calls are split (target interpolated) [s].
+MAX_PLANT_STEP_S = 0.1
+
 
 class EgoVehicle:
     """Driver, ECM and forward plant of the automated car.
@@ -18,7 +24,8 @@ class EgoVehicle:
     ``step(target_speed_mps, dt_s, grade, bsg_torque_nm)`` tracks the target
     speed (the speed wanted at the end of the step); ``bsg_torque_nm`` (crank,
     + assist / - generating), when given, replaces the ECM's split and is
-    clipped to the BSG and battery limits.
+    clipped to the BSG and battery limits. Steps longer than 0.1 s are integrated
+    in equal sub-steps of at most 0.1 s with the target interpolated linearly.
     """
 
     def __init__(self, params: VehicleParams, ecm=None):
@@ -43,9 +50,21 @@ class EgoVehicle:
         """Advance ``dt_s`` seconds toward ``target_speed_mps``."""
         if not dt_s > 0:
             raise ValueError("dt_s must be positive")
-        a_cmd = self.driver.command(float(target_speed_mps), self.plant.speed_mps, dt_s)
-        st = self.plant.step(a_cmd, dt_s, grade, self.ecm, bsg_torque_nm)
-        self.driver.feedback(saturated=st.trace_miss)
+        n = max(1, math.ceil(dt_s / MAX_PLANT_STEP_S - 1e-9))
+        h = dt_s / n
+        prev = self.driver.prev_target_mps
+        start = self.plant.speed_mps if prev is None else prev
+        target = float(target_speed_mps)
+        miss = False
+        for k in range(1, n + 1):
+            tk = target if n == 1 else start + (target - start) * k / n
+            a_cmd = self.driver.command(tk, self.plant.speed_mps, h)
+            st = self.plant.step(a_cmd, h, grade, self.ecm, bsg_torque_nm)
+            self.driver.feedback(saturated=st.trace_miss)
+            miss |= st.trace_miss
+        if miss and not st.trace_miss:
+            st = dataclasses.replace(st, trace_miss=True)
+            self.plant.state = st
         return st
 
     def max_accel_mps2(self, speed_mps, grade: float = 0.0) -> np.ndarray:
