@@ -2,7 +2,8 @@
 
 The ecotai car gets the road-load parameters of a FASTSim vehicle — mass,
 drag coefficient, frontal area, rolling resistance, wheel radius, wheel
-inertia (as a rotating-mass factor), air density and auxiliary load — and
+inertia (as a rotating-mass factor), auxiliary load, and the air density
+FASTSim's drag power implies (about 1.17 kg/m^3 for its default ambient) — and
 both simulators drive the same EPA cycle. Compared per cycle:
 
 - positive tractive energy at the wheels (same road load: should agree
@@ -84,6 +85,14 @@ def run_fastsim(veh, cycle_name: str) -> dict:
     t = df["veh.history.time_seconds"].to_numpy()
     p = df["veh.history.pwr_tractive_watts"].to_numpy()
     dt = np.diff(t, prepend=t[0])
+    # FASTSim's effective air density: its drag power over 0.5 Cd A v_avg^3 (v_avg = step mean speed).
+    ch = veh.to_dict()["chassis"]
+    v = df["veh.history.speed_ach_meters_per_second"].to_numpy()
+    v_avg = 0.5 * (v[1:] + v[:-1])
+    moving = v_avg > 1.0
+    p_drag = df["veh.history.pwr_drag_watts"].to_numpy()[1:]
+    cda = float(ch["drag_coef"]) * float(ch["frontal_area_square_meters"])
+    rho = float(np.median(p_drag[moving] / (0.5 * cda * v_avg[moving] ** 3))) if moving.any() else 1.2
     return {
         "time_s": t,
         "tractive_power_w": p,
@@ -91,7 +100,7 @@ def run_fastsim(veh, cycle_name: str) -> dict:
         "fuel_energy_j": float(df[fuel_cols[0]].to_numpy()[-1]),
         "distance_m": float(df["veh.history.dist_meters"].to_numpy()[-1]),
         "mass_kg": float(np.nanmedian(df["veh.history.mass_kilograms"].to_numpy())),
-        "air_density_kgpm3": float(df["veh.history.air_density_kilograms_per_cubic_meter"].to_numpy().mean()),
+        "air_density_kgpm3": rho,
     }
 
 

@@ -19,6 +19,7 @@ def test_validate_fastsim_json(shared_data):
     rows = {r["cycle"]: r for r in out["rows"]}
     assert set(rows) == {"udds", "hwfet"}
     assert out["matched"]["mass_kg"] == pytest.approx(1416.0)  # the shared 2020 VW Golf 1.5 TSI file
+    assert 1.1 < out["matched"]["air_density_kgpm3"] < 1.25
     for r in rows.values():
         assert abs(r["tractive_energy_rel_err"]) <= 0.02
         assert abs(r["fuel_rel_err"]) <= 0.15
