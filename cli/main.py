@@ -24,6 +24,7 @@ COMMANDS: dict[str, str] = {
     "review": "ecotai.cli.review:review",
     "scenario": "ecotai.cli.scenario:scenario",
     "simulate": "ecotai.cli.simulate:simulate",
+    "compare": "ecotai.cli.compare:compare",
 }
 
 

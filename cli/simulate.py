@@ -10,11 +10,11 @@ from pathlib import Path
 import click
 from ecotai.cli.common import echo_json, parse_int_range
 
-DEFAULT_CONTROLLER = "baseline"
+DEFAULT_CONTROLLER = "eco"
 """Controller when --controller is not given."""
 DEFAULT_PREDICTOR: str | None = None
 """Predictor passed to the controller when --predictor is not given (None: the controller's own)."""
-RECORD_BY_DEFAULT = False
+RECORD_BY_DEFAULT = True
 """Write a recording to recordings/<scenario>-<controller>-<predictor>-<departure>.rrd without --record."""
 
 SUMMARY_LINES = (
@@ -24,6 +24,7 @@ SUMMARY_LINES = (
     ("collisions", "collisions", "", "{}"), ("red_light_violations", "red-light violations", "", "{}"),
     ("stop_sign_violations", "stop-sign violations", "", "{}"), ("min_gap_m", "min gap", "m", "{:.2f}"),
     ("min_time_headway_s", "min time headway", "s", "{:.2f}"), ("fallbacks", "fallbacks", "", "{}"),
+    ("mpc_solve_ms_median", "MPC solve median", "ms", "{:.1f}"), ("mpc_solve_ms_p95", "MPC solve p95", "ms", "{:.1f}"),
 )
 
 
@@ -86,9 +87,16 @@ def simulate(scenario_name: str, controller: str, predictor: str | None, departu
     Prints fuel, travel time, SoC and the safety monitors (collisions, red-light
     and stop-sign violations, minimum gap and headway).
 
+    With no arguments: route19, the eco MPC with the GRU-ED lead predictor,
+    departure 0, recorded to recordings/route19-eco-gru-0.rrd. The eco
+    controller re-solves every control period and is called every 0.1 s step;
+    its JSON adds mpc_solve_ms_median, mpc_solve_ms_p95 and control_period_s.
+
     \b
     Example:
+      ecotai simulate
       ecotai simulate --scenario route19 --controller baseline --departure 0
+      ecotai simulate --controller eco --predictor cv --departure 1 --json
       ecotai simulate --controller glosa --departure 2 --json
       ecotai simulate --controller baseline --departure 0-4 --json
       ecotai simulate --controller baseline --record recordings/base0.rrd
@@ -112,8 +120,9 @@ def simulate(scenario_name: str, controller: str, predictor: str | None, departu
 def _run_all(scen, controller: str, options: dict, deps: list[int], record: Path | None, no_record: bool,
              wall_limit: float, as_json: bool) -> list[dict]:
     """Run every departure; print each summary unless --json."""
+    from ecotai.compare import run_controller
     from ecotai.controllers import make_controller
-    from ecotai.sim import build_network, run_simulation
+    from ecotai.sim import build_network
 
     rm = build_network(scen)
     out = []
@@ -124,8 +133,8 @@ def _run_all(scen, controller: str, options: dict, deps: list[int], record: Path
             path = default_record_path(scen.name, ctrl.name, getattr(ctrl, "predictor", None), d)
         if no_record:
             path = None
-        res = run_simulation(scen, ctrl, d, recorder=path, progress=True, wall_limit_s=wall_limit, network=rm)
-        summary = dict(res.summary)
+        summary = run_controller(scen, ctrl, d, recorder=path, progress=True, wall_limit_s=wall_limit,
+                                 network=rm)
         if path is not None:
             summary["recording"] = str(path)
         out.append(summary)
