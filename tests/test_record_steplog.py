@@ -139,3 +139,17 @@ def test_d_safe_from_the_gap_rule_when_not_given(tmp_path):
     d = read_recording(path).get("gap/d_safe_m")
     # 4 + 10*1.5 + 10*(10-8)/(2*sqrt(1*4)) = 24
     assert d.values.tolist() == [24.0, 7.0] and d.time_s.tolist() == [0.0, 2.0]
+
+
+def test_long_prediction_strips_are_thinned(tmp_path):
+    path = tmp_path / "thin.rrd"
+    lt = 0.1 * np.arange(1, 1002)
+    with SimLogger(path, strip_max_points=100) as log:
+        log.start({"controller": "eco"})
+        log.step(0.0, 0, plant={"speed_mps": 10.0}, command={"target_speed_mps": 10.0, "plan": {
+            "lead_time_s": lt, "lead_position_m": 20.0 + 10.0 * lt}})
+        log.finish({})
+    chunks = RrdReader(path).stream().to_chunks()
+    (_, lead), = [r for c in chunks if c.entity_path == "/plan/position" and not c.is_static
+                  for r in c.to_record_batch().column("LineStrips2D:strips").to_pylist()]
+    assert len(lead) <= 101 and lead[0] == pytest.approx([0.1, -21.0]) and lead[-1] == pytest.approx([100.1, -1021.0])

@@ -75,6 +75,8 @@ class SimLogger:
         dp_every: log the cost-to-go slice every this many steps (decimation in time).
         dp_max_cells: decimate the slice by striding to at most this many cells per axis.
         plan_every: log the plan/prediction line strips every this many steps.
+        strip_max_points: thin each plan/prediction strip to at most this many points
+            (every k-th point and the last: the strips are for display).
     """
 
     def __init__(
@@ -85,12 +87,14 @@ class SimLogger:
         dp_every: int = 10,
         dp_max_cells: int = 64,
         plan_every: int = 1,
+        strip_max_points: int = 200,
     ) -> None:
         self.rec = recorder if isinstance(recorder, Recorder) else Recorder(recorder)
         self.log_dp = bool(log_dp)
         self.dp_every = max(1, int(dp_every))
         self.dp_max_cells = max(2, int(dp_max_cells))
         self.plan_every = max(1, int(plan_every))
+        self.strip_max_points = max(2, int(strip_max_points))
         self._signals: dict[str, float] = {}  # id -> position [m]
         self._steps = 0
         self._started = False
@@ -298,11 +302,22 @@ class SimLogger:
                 lead_x = np.c_[lt, -lp]
                 if lead_v is None and len(lp) >= 2 and np.all(np.diff(lt) > 0):
                     lead_v = np.c_[lt, -np.gradient(lp, lt)]  # predicted speed from the positions
+        ego_v, ego_x, lead_v, lead_x = (self._thin(a) for a in (ego_v, ego_x, lead_v, lead_x))
         # strip order (ego, lead) matches the static colors; an absent one is an empty strip
         if ego_v is not None or lead_v is not None:
             self.rec.line_strip("plan/speed", [empty if ego_v is None else ego_v] + ([lead_v] if lead_v is not None else []))
         if ego_x is not None or lead_x is not None:
             self.rec.line_strip("plan/position", [empty if ego_x is None else ego_x] + ([lead_x] if lead_x is not None else []))
+
+    def _thin(self, strip: np.ndarray | None) -> np.ndarray | None:
+        """At most ``strip_max_points`` points of a strip (every k-th, the last kept): display only."""
+        if strip is None or len(strip) <= self.strip_max_points:
+            return strip
+        k = -(-len(strip) // self.strip_max_points)
+        idx = np.arange(0, len(strip), k)
+        if idx[-1] != len(strip) - 1:
+            idx = np.append(idx, len(strip) - 1)
+        return strip[idx]
 
     def _log_dp(self, ctg: np.ndarray) -> None:
         if ctg.ndim > 2:
