@@ -44,15 +44,18 @@ def _idm(v, v_des, gap, v_obst, a=1.6, b=2.5, T=1.4, s0=2.5):
 
 
 def run_loop(scenario, controller, vehicle, *, lead_start_m=30.0, lead=True, t_end_s=400.0,
-             t0_s=0.0, lead_speed_factor=1.0) -> LoopResult:
-    """Drive ``controller`` over ``scenario`` from position 0 (ego) / lead_start_m (lead)."""
+             t0_s=0.0, lead_speed_factor=1.0, call_period_s=None) -> LoopResult:
+    """Drive ``controller`` over ``scenario`` from position 0 (ego) / lead_start_m (lead).
+
+    The controller is called every ``call_period_s`` (default: the scenario's control period).
+    """
     from ecotai.vehicle.ego import EgoVehicle
 
     dt = 0.1
     ego = EgoVehicle(vehicle)
     st = ego.reset(0.0)
     controller.reset(scenario, 0)
-    per = int(round(scenario.control_period_s / dt))
+    per = int(round((call_period_s or scenario.control_period_s) / dt))
     xl, vl, al = lead_start_m, 0.0, 0.0
     lead_stopped_at: set = set()
     ego_stopped_at: set = set()

@@ -168,6 +168,10 @@ class EcoController:
 
             t, _, v = lead_trajectory(scenario, departure_index)
             return OraclePredictor(np.asarray(t), np.asarray(v), th_s=st.th_s, tp_s=st.tp_s)
+        if self.predictor == "gru":
+            import torch
+
+            torch.set_num_threads(1)  # single predictions: more threads only spin-wait
         return make_predictor(self.predictor, th_s=st.th_s, tp_s=st.tp_s)
 
     def _ensure_plan(self, soc0: float) -> None:

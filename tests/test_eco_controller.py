@@ -1,0 +1,103 @@
+"""Eco controller: closed loop on a short route (SUMO-free loop), fallback, history, bad input."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from eco_loop import run_loop  # noqa: E402
+
+from ecotai.controllers.base import LeadObs, Observation, SignalObs
+from ecotai.controllers.eco import EcoController, EcoSettings, check_scenario
+from ecotai.errors import EcotaiError
+from ecotai.mpc import MpcSettings
+from ecotai.problem import ProblemSettings
+from ecotai.scenario import Scenario, Segment, Signal, StopSign
+
+FAST = EcoSettings(problem=ProblemSettings(dv_mps=1.0, ns=5, nu=3, soc_halfspan=0.05),
+                   mpc=MpcSettings(horizon_stages=12, dt_grid_s=1.0, horizon_time_s=60.0))
+
+
+def mini(offset_s: float = 20.0) -> Scenario:
+    return Scenario(name="mini", length_m=700.0,
+                    segments=(Segment(0.0, 350.0, 13.4, 0.0), Segment(350.0, 700.0, 15.6, 0.01)),
+                    signals=(Signal(id="s1", position_m=350.0, cycle_s=60.0, green_s=28.0, yellow_s=3.0,
+                                    offset_s=offset_s),),
+                    stop_signs=(StopSign(id="a", position_m=40.0), StopSign(id="b", position_m=640.0)),
+                    departures_s=(0.0,))
+
+
+@pytest.fixture(scope="module")
+def vehicle():
+    from ecotai.vehicle.params import load_vehicle
+
+    return load_vehicle()
+
+
+@pytest.mark.parametrize("offset_s", [20.0, 50.0])
+def test_closed_loop_is_safe_and_arrives(vehicle, offset_s):
+    sc = mini(offset_s)
+    c = EcoController(predictor="cv", settings=FAST, vehicle=vehicle, solve_period_s=1.0)
+    r = run_loop(sc, c, vehicle, lead=True, lead_start_m=25.0, call_period_s=0.1, t_end_s=200.0)
+    assert math.isfinite(r.travel_time_s), "the ego did not arrive"
+    assert r.red_violations == 0 and r.stop_violations == 0
+    gaps = np.asarray(r.gap)[np.asarray(r.ego_v) > 1.0]
+    assert gaps.min() >= FAST.gap.d0_m - 0.5
+    v = np.asarray(r.ego_v)
+    assert v.max() <= 15.6 + 0.5  # speed limits (PI tracking overshoot allowance)
+    st = c.stats()
+    assert st["mpc_solves"] >= 0.8 * r.travel_time_s  # re-solved every second
+    assert st["mpc_solve_ms_median"] < 1000.0
+
+
+def test_hard_minimum_gap_triggers_the_fallback(vehicle):
+    c = EcoController(predictor="cv", settings=FAST, vehicle=vehicle)
+    c.reset(mini(), 0)
+    obs = Observation(time_s=5.0, position_m=100.0, speed_mps=10.0, accel_mps2=0.0, soc=0.55,
+                      lead=LeadObs(gap_m=3.0, speed_mps=5.0, accel_mps2=-1.0, position_m=103.0),
+                      signals=(), next_stop_sign_m=640.0, speed_limit_mps=13.4, grade=0.0)
+    cmd = c.command(obs)
+    assert cmd.fallback and cmd.target_speed_mps < 10.0
+    assert c.fallbacks == 1 and "hard minimum" in c.events[0].reason
+
+
+def test_history_is_10hz_from_1hz_observations(vehicle):
+    c = EcoController(predictor="cv", settings=FAST, vehicle=vehicle)
+    c.reset(mini(), 0)
+    sig = SignalObs("s1", 350.0, "G", 10.0, ((0.0, 28.0),))
+    for k, vl in enumerate((8.0, 9.0)):
+        obs = Observation(time_s=float(k), position_m=100.0 + 8 * k, speed_mps=8.0, accel_mps2=0.0,
+                          soc=0.55, lead=LeadObs(40.0, vl, 1.0, 140.0 + 8 * k), signals=(sig,),
+                          next_stop_sign_m=640.0, speed_limit_mps=13.4, grade=0.0)
+        c._update_history(obs)
+    h = np.asarray(c.history)
+    assert h.shape == (11, 3)
+    assert np.allclose(h[1:, 0], np.linspace(8.1, 9.0, 10))
+    # distance from the lead's rear bumper to the next signal, 500 m when none is known
+    assert h[-1, 2] == pytest.approx(350.0 - (108.0 + 40.0))
+
+
+def test_registered_and_bad_predictor():
+    from ecotai.controllers import make_controller
+
+    c = make_controller("eco", predictor="cv")
+    assert isinstance(c, EcoController) and c.predictor == "cv" and not c.uses_sumo_driver
+    with pytest.raises(EcotaiError, match="predictor"):
+        EcoController(predictor="crystal-ball")
+
+
+def test_infeasible_scenarios_are_rejected_before_simulating():
+    sc = mini()
+    with pytest.raises(EcotaiError, match="speed_limit"):
+        check_scenario(dataclasses.replace(sc, segments=(Segment(0.0, 350.0, 0.0, 0.0),
+                                                          Segment(350.0, 700.0, 15.0, 0.0))), FAST)
+    long_red = dataclasses.replace(sc, signals=(dataclasses.replace(sc.signals[0], cycle_s=120.0),))
+    with pytest.raises(EcotaiError, match="closed"):
+        check_scenario(long_red, FAST)
+    short_green = dataclasses.replace(sc, signals=(dataclasses.replace(sc.signals[0], green_s=1.5,
+                                                                       red_s=55.5),))
+    with pytest.raises(EcotaiError, match="never"):
+        check_scenario(short_green, FAST)
+    check_scenario(sc, FAST)  # the good one passes
