@@ -151,3 +151,27 @@ def test_long_steps_are_substepped_and_misses_reported():
     ego.reset(speed_mps=5.0)
     s = ego.step(30.0, 0.5)
     assert s.trace_miss and 5.0 < s.speed_mps < 10.0 and s.engine_torque_nm > 0.9 * 250
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.floats(0.0, 35.0), st.floats(0.0, 35.0), st.floats(1.0, 200.0), st.floats(-0.06, 0.06))
+def test_quasi_static_never_beats_the_best_bsfc(v0, v1, dd, grade):
+    """Wheel work / fuel energy can never exceed the map's best brake efficiency (conventional car)."""
+    from ecotai.vehicle.road_load import tractive_force_n
+
+    r = quasi_static(P_CONV, v0, v1, dd, grade, 0.0)
+    if v0 + v1 == 0:
+        assert not bool(r.feasible)
+        return
+    assert float(r.dt_s) == pytest.approx(2 * dd / (v0 + v1))
+    assert float(r.fuel_g) >= 0 and float(r.dsoc) == 0.0
+    if not bool(r.feasible):
+        return
+    vm = 0.5 * (v0 + v1)
+    a = (v1 * v1 - v0 * v0) / (2 * dd)
+    work = float(tractive_force_n(P_CONV.body, vm, a, grade, (v0 * v0 + v0 * v1 + v1 * v1) / 3)) * dd
+    if work > 0:
+        best = 3.6e6 / (241.0 * P.engine.fuel_lhv_mjpkg * 1e6 / 1e3)  # 241 g/kWh -> 0.351
+        assert work <= best * float(r.fuel_g) * P.engine.fuel_lhv_mjpkg * 1e3 + 1e-6
+    else:
+        assert float(r.fuel_g) <= P.engine.start_fuel_g + 3.0 * float(r.dt_s)  # coasting: cut-off or idle

@@ -52,6 +52,17 @@ def _max_torque_for_power(params: VehicleParams, n_e, p_limit_w, sign: float, t_
     return np.minimum(np.asarray(t_cap, dtype=float), t_lim)
 
 
+def _torque_for_zero_battery_power(params: VehicleParams, n_e) -> np.ndarray:
+    """Smallest generating crank torque (>= 0) at which the BSG covers the aux load [N m] (inf if none)."""
+    b = params.bsg
+    w = np.asarray(n_e, dtype=float) * b.belt_ratio * RPM_TO_RADPS
+    l0 = b.iron_loss_w_per_radps * w + b.windage_loss_w_per_radps2 * w ** 2 + b.inverter_loss_w
+    kc = max(b.copper_loss_w_per_nm2, 1e-12)
+    disc = w * w - 4.0 * kc * (l0 + aux_battery_power_w(params))
+    ts = np.where(disc >= 0, (-w + np.sqrt(np.maximum(disc, 0.0))) / (2.0 * kc), -np.inf)
+    return -ts * b.belt_ratio / b.belt_efficiency
+
+
 def clip_bsg_torque(params: VehicleParams, d: Demand, soc, torque_nm) -> np.ndarray:
     """Clip a requested crank BSG torque to every limit (see module doc) [N m]."""
     t = np.asarray(torque_nm, dtype=float)
@@ -66,9 +77,8 @@ def clip_bsg_torque(params: VehicleParams, d: Demand, soc, torque_nm) -> np.ndar
     mot = np.minimum(mot, np.maximum(d.input_torque_nm + d.friction_nm, 0.0))
     mot = _max_torque_for_power(params, n_e, bat.max_discharge_power_kw * 1e3, 1.0, mot)
     gen = _max_torque_for_power(params, n_e, -bat.max_charge_power_kw * 1e3, -1.0, gen)
-    # Below soc_min the BSG must at least carry the auxiliary load.
-    w = np.maximum(n_e * RPM_TO_RADPS, 1e-6)
-    floor = np.minimum(aux_battery_power_w(params) / (0.85 * w), gen)
+    # Below soc_min the BSG must at least carry the auxiliary load (battery power <= 0).
+    floor = np.minimum(_torque_for_zero_battery_power(params, n_e), gen)
     mot = np.where(soc < bat.soc_min, -floor, mot)
     return np.where(n_e > 0, np.minimum(np.maximum(t, -gen), mot), 0.0)
 

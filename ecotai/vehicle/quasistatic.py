@@ -62,7 +62,10 @@ def _evaluate(params: VehicleParams, v0, v1, dd, grade, policy: BsgPolicy, soc) 
     valid = (dd > 0) & (v0 >= 0) & (v1 >= 0) & (v0 + v1 > 0) & np.isfinite(v0 + v1 + dd)
     vsum = np.where(valid, v0 + v1, 1.0)
     ddv = np.where(valid, dd, 1.0)
-    dt = 2.0 * ddv / vsum
+    with np.errstate(over="ignore"):
+        dt = 2.0 * ddv / vsum
+    valid &= np.isfinite(dt)
+    dt = np.where(valid, dt, 1.0)
     accel = (v1 * v1 - v0 * v0) / (2.0 * ddv)
     vm = 0.5 * vsum
     v2m = (v0 * v0 + v0 * v1 + v1 * v1) / 3.0
