@@ -25,6 +25,7 @@ COMMANDS: dict[str, str] = {
     "scenario": "ecotai.cli.scenario:scenario",
     "simulate": "ecotai.cli.simulate:simulate",
     "compare": "ecotai.cli.compare:compare",
+    "scale": "ecotai.cli.scale:scale",
 }
 
 

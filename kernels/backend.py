@@ -10,6 +10,7 @@ kernels.
 
 from __future__ import annotations
 
+import contextlib
 import ctypes.util
 import os
 import shutil
@@ -56,6 +57,15 @@ class BackendState:
 
 
 _state: BackendState | None = None
+
+
+def import_taichi():
+    """``import taichi`` with its banner on stderr, not stdout (``--json`` output stays clean)."""
+    if "taichi" in sys.modules:
+        return sys.modules["taichi"]
+    with contextlib.redirect_stdout(sys.stderr):
+        import taichi
+    return taichi
 
 
 def _plausible(arch: str) -> bool:
@@ -109,10 +119,10 @@ def init_backend(name: str = "auto", precision: str = "f32") -> str:
         chosen = name
     if _state is not None and _state.name == chosen and _state.precision == precision:
         return _state.arch
-    import taichi as ti
-
-    ti.init(arch=getattr(ti, chosen), default_fp=ti.f64 if precision == "f64" else ti.f32,
-            default_ip=ti.i32, offline_cache=True, log_level=ti.WARN, debug=False)
+    ti = import_taichi()
+    with contextlib.redirect_stdout(sys.stderr):  # "[Taichi] Starting on arch=..."
+        ti.init(arch=getattr(ti, chosen), default_fp=ti.f64 if precision == "f64" else ti.f32,
+                default_ip=ti.i32, offline_cache=True, log_level=ti.WARN, debug=False)
     arch = ti.lang.impl.current_cfg().arch.name
     if chosen != "cpu" and arch != chosen:  # pragma: no cover - probe said yes, init fell back
         raise EcotaiError(f"backend: {chosen} failed to initialise (Taichi chose {arch})")

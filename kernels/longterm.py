@@ -11,11 +11,12 @@ grid shape does not recompile.
 import time
 
 import numpy as np
-import taichi as ti
 
 from . import backend
 from .problems import LongTermProblem, LongTermSolution
 from .tables import sweep_tables, terminal_values
+
+ti = backend.import_taichi()
 
 nd = ti.types.ndarray
 

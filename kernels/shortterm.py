@@ -23,12 +23,13 @@ import math
 import time
 
 import numpy as np
-import taichi as ti
 
 from . import backend
 from .longterm import from_device, to_device
 from .problems import POLICY_INFEASIBLE, ShortTermProblem, ShortTermSolution
 from .tables import index_weights, lead_ok_mask, move_ok_mask, sweep_tables, terminal_values
+
+ti = backend.import_taichi()
 
 nd = ti.types.ndarray
 KERNELS = ("auto", "rows", "chunk", "point")
