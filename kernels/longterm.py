@@ -13,7 +13,7 @@ import time
 import numpy as np
 
 from . import backend
-from .problems import LongTermProblem, LongTermSolution
+from .problems import MAX_STATES, LongTermProblem, LongTermSolution
 from .tables import sweep_tables, terminal_values
 
 ti = backend.import_taichi()
@@ -81,6 +81,11 @@ def solve_longterm(problem: LongTermProblem, *, validate: bool = True) -> LongTe
     t0 = time.perf_counter()
     n = problem.n_stages
     nv, ns = problem.shape
+    if (n + 1) * nv * ns > MAX_STATES:
+        from ecotai.errors import ConfigError
+
+        raise ConfigError("LongTermProblem", "stage_profile/v_grid/soc_grid",
+                          f"(N+1) x nv x ns = {(n + 1) * nv * ns} cost-to-go entries", "< 2^31")
     tb = sweep_tables(problem, dtype)
     J = np.full((n + 1, nv, ns), tb.big, dtype=dtype)
     J[n] = terminal_values(problem, dtype, tb.big)

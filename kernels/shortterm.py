@@ -26,7 +26,7 @@ import numpy as np
 
 from . import backend
 from .longterm import from_device, to_device
-from .problems import POLICY_INFEASIBLE, ShortTermProblem, ShortTermSolution
+from .problems import MAX_STATES, POLICY_INFEASIBLE, ShortTermProblem, ShortTermSolution
 from .tables import index_weights, lead_ok_mask, move_ok_mask, sweep_tables, terminal_values
 
 ti = backend.import_taichi()
@@ -266,6 +266,10 @@ def solve_shortterm(problem: ShortTermProblem, *, kernel: str = "auto", t_chunk:
     t0 = time.perf_counter()
     n = problem.n_stages
     nv, ns, nt = problem.shape
+    if (n + 1) * nv * ns * nt > MAX_STATES:
+        raise ConfigError("ShortTermProblem", "stage_profile/v_grid/soc_grid/t_grid",
+                          f"(N+1) x nv x ns x nt = {(n + 1) * nv * ns * nt} cost-to-go entries",
+                          "< 2^31 for the Taichi kernels (fewer stages or a coarser grid)")
     cpu = st.is_cpu
     if kernel == "auto":
         kernel = "rows" if cpu else "point"

@@ -97,6 +97,21 @@ def test_too_many_states_is_refused_before_allocating(st):
         solve_shortterm(big)
 
 
+def test_too_many_entries_over_all_stages(st):
+    """Each stage fits int32 indexing but the whole cost-to-go array would not."""
+    n = 40
+    big = _bad(st, v_grid=np.linspace(0, 20, 100), soc_grid=np.linspace(0.3, 0.8, 100),
+               t_grid=np.linspace(0, 60, 6000), stage_profile=np.zeros(n, np.int32),
+               v_max_index=np.full(n + 1, 99, np.int32), terminal_cost=np.zeros((100, 100)),
+               boundary_position_m=np.arange(n + 1.0), window_start=np.full((n + 1, 1), -np.inf),
+               window_end=np.full((n + 1, 1), np.inf), stage_cost=np.ones((1, 100, 5, 3)),
+               stage_dsoc=np.zeros((1, 100, 5, 3)), stage_dt=np.ones((1, 100, 5)), has_lead=False)
+    big.validate()  # 6e7 states per stage are fine
+    init_backend("cpu")
+    with pytest.raises(EcotaiError, match="cost-to-go entries"):
+        solve_shortterm(big)
+
+
 def test_unknown_backend_and_precision():
     with pytest.raises(EcotaiError, match="unknown backend 'tpu'"):
         init_backend("tpu")
