@@ -16,7 +16,7 @@ def _run(path, n=120, log_dp=False):
                {"id": "s2", "position_m": 600.0}]
     summary = {"fuel_g": 0.0, "travel_time_s": 0.0, "min_gap_m": 1e9, "controller": "mpc",
                "fallbacks": 0, "soc_end": None}
-    with SimLogger(path, log_dp=log_dp, dp_every=5) as log:
+    with SimLogger(path, log_dp=log_dp, dp_every=5, background=False) as log:
         log.start({"controller": "mpc", "predictor": "gru", "departure": 2}, signals=signals)
         x = fuel = 0.0
         for k in range(n):
@@ -84,7 +84,7 @@ def test_plan_strips_anchored_at_current_time_and_dp(tmp_path):
 
 
 def test_step_before_start_is_an_error(tmp_path):
-    log = SimLogger(tmp_path / "a.rrd")
+    log = SimLogger(tmp_path / "a.rrd", background=False)
     with pytest.raises(RuntimeError, match="start"):
         log.step(0.0, 0)
     log.close()
@@ -93,7 +93,7 @@ def test_step_before_start_is_an_error(tmp_path):
 def test_plan_with_lead_positions_only(tmp_path):
     """The eco MPC's plan dict: absolute times, lead_time_s + lead_position_m, no lead speeds."""
     path = tmp_path / "mpc.rrd"
-    with SimLogger(path) as log:
+    with SimLogger(path, background=False) as log:
         log.start({"controller": "eco"})
         plan = {"time_s": np.array([3.0, 4.0, 5.5]), "position_m": np.array([30.0, 40.0, 55.0]),
                 "speed_mps": np.array([10.0, 10.0, 10.0]), "soc": np.array([0.6, 0.6, 0.6]),
@@ -113,7 +113,7 @@ def test_a_plan_kept_between_solves_is_logged_once(tmp_path):
     path = tmp_path / "keep.rrd"
     plan_a = {"time_s": np.array([0.0, 1.0]), "position_m": np.array([0.0, 10.0]), "speed_mps": np.array([10.0, 10.0])}
     plan_b = {"time_s": np.array([1.0, 2.0]), "position_m": np.array([10.0, 20.0]), "speed_mps": np.array([10.0, 10.0])}
-    with SimLogger(path) as log:
+    with SimLogger(path, background=False) as log:
         log.start({"controller": "eco"})
         for k in range(20):
             plan = dict(plan_a if k < 10 else plan_b)  # a fresh dict each step, same arrays
@@ -130,7 +130,7 @@ def test_d_safe_from_the_gap_rule_when_not_given(tmp_path):
 
     rule = GapParams(d0_m=4.0, time_gap_s=1.5, accel_mps2=1.0, decel_mps2=4.0)
     path = tmp_path / "dsafe.rrd"
-    with SimLogger(path) as log:
+    with SimLogger(path, background=False) as log:
         log.start({"controller": "baseline"}, safe_gap=rule)
         log.step(0.0, 0, plant={"speed_mps": 10.0}, obs={"lead": {"gap_m": 30.0, "speed_mps": 8.0}})
         log.step(1.0, 10, plant={"speed_mps": 10.0}, obs={"lead": None})
@@ -144,7 +144,7 @@ def test_d_safe_from_the_gap_rule_when_not_given(tmp_path):
 def test_long_prediction_strips_are_thinned(tmp_path):
     path = tmp_path / "thin.rrd"
     lt = 0.1 * np.arange(1, 1002)
-    with SimLogger(path, strip_max_points=100) as log:
+    with SimLogger(path, strip_max_points=100, background=False) as log:
         log.start({"controller": "eco"})
         log.step(0.0, 0, plant={"speed_mps": 10.0}, command={"target_speed_mps": 10.0, "plan": {
             "lead_time_s": lt, "lead_position_m": 20.0 + 10.0 * lt}})

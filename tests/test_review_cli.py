@@ -26,7 +26,7 @@ SUMMARY = {
 
 
 def _sim(path, n=80, finish=True, controller="mpc"):
-    log = SimLogger(path)
+    log = SimLogger(path, background=finish)  # a crash is simulated on an in-process recorder
     log.start({"scenario": "route19", "controller": controller, "predictor": "gru", "departure": 3},
               signals=[{"id": "J1", "position_m": 120.0}])
     for k in range(n):

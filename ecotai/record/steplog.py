@@ -24,8 +24,6 @@ from typing import Any
 
 import numpy as np
 
-from ecotai.record.recorder import Recorder
-
 #: Signal state -> scalar code logged at ``signals/<id>/state``.
 STATE_CODE = {"G": 0.0, "g": 0.0, "Y": 1.0, "y": 1.0, "R": 2.0, "r": 2.0}
 
@@ -70,7 +68,10 @@ class SimLogger:
     """Logs a co-simulation run, one control step at a time, to an ``.rrd`` file.
 
     Args:
-        recorder: an open :class:`Recorder` or a path for a new one.
+        recorder: a path for a new recording, or an open ``Recorder`` / ``BackgroundRecorder``.
+        background: for a path: write through a child process
+            (:class:`~ecotai.record.background.BackgroundRecorder`: rerun is imported and
+            driven there, off the simulation's wall time); False: in this process.
         log_dp: also log the cost-to-go slice (``command.plan["cost_to_go"]``).
         dp_every: log the cost-to-go slice every this many steps (decimation in time).
         dp_max_cells: decimate the slice by striding to at most this many cells per axis.
@@ -81,15 +82,26 @@ class SimLogger:
 
     def __init__(
         self,
-        recorder: Recorder | str | Path,
+        recorder: Any,
         *,
+        background: bool = True,
         log_dp: bool = False,
         dp_every: int = 10,
         dp_max_cells: int = 64,
         plan_every: int = 1,
         strip_max_points: int = 200,
     ) -> None:
-        self.rec = recorder if isinstance(recorder, Recorder) else Recorder(recorder)
+        if isinstance(recorder, (str, Path)):
+            if background:
+                from ecotai.record.background import BackgroundRecorder
+
+                self.rec = BackgroundRecorder(recorder)
+            else:
+                from ecotai.record.recorder import Recorder
+
+                self.rec = Recorder(recorder)
+        else:
+            self.rec = recorder
         self.log_dp = bool(log_dp)
         self.dp_every = max(1, int(dp_every))
         self.dp_max_cells = max(2, int(dp_max_cells))
