@@ -129,10 +129,25 @@ def test_soc_stays_within_bounds(targets, soc0, bsg_cmd):
 
 def test_max_accel_and_comfort_limits():
     ego = EgoVehicle(P)
-    a = ego.max_accel_mps2(np.array([1.0, 10.0, 30.0]))
-    assert 3.0 < a[0] < 8.0 and 3.0 < a[1] < 8.0 and a[1] > a[2] > 0.3
+    a = ego.max_accel_mps2(np.array([1.0, 10.0, 20.0, 30.0]))
+    grip = P.body.traction_limit_n / (P.body.mass_kg * P.body.rotating_inertia_factor)
+    assert a[0] == pytest.approx(grip, rel=0.03)  # launch through the converter: tyre-limited
+    assert a[1] <= grip and a[1] > a[2] > a[3] > 1.5
     assert ego.comfort_accel_mps2 == P.driver.comfort_accel_mps2
-    assert ego.max_accel_mps2(10.0) > EgoVehicle(P_CONV).max_accel_mps2(10.0)
+    assert ego.max_accel_mps2(20.0) > EgoVehicle(P_CONV).max_accel_mps2(20.0)  # BSG assist
+    assert not bool(quasi_static(P, 0.0, 10.0, 8.0, 0.0, 0.0).feasible)  # 6.25 m/s^2: beyond grip
+
+
+def test_full_throttle_launch_is_plausible():
+    """0-100 km/h of a 132 kW, 1600 kg sedan: 7-9 s (VW Passat 1.8 TSI: 7.9 s)."""
+    ego = EgoVehicle(P_CONV)
+    ego.reset()
+    t = 0.0
+    while ego.state.speed_mps < 100 / 3.6 and t < 20:
+        s = ego.step(60.0, 0.1)
+        t += 0.1
+        assert s.engine_speed_rpm <= P.engine.max_rpm
+    assert 6.5 < t < 9.5
 
 
 def test_long_steps_are_substepped_and_misses_reported():
@@ -150,7 +165,8 @@ def test_long_steps_are_substepped_and_misses_reported():
     ego = EgoVehicle(P_CONV)
     ego.reset(speed_mps=5.0)
     s = ego.step(30.0, 0.5)
-    assert s.trace_miss and 5.0 < s.speed_mps < 10.0 and s.engine_torque_nm > 0.9 * 250
+    assert s.trace_miss and 5.0 < s.speed_mps < 10.0
+    assert s.demand_force_n == pytest.approx(P_CONV.body.traction_limit_n)
 
 
 @settings(max_examples=60, deadline=None)

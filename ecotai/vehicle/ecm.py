@@ -74,7 +74,7 @@ def clip_bsg_torque(params: VehicleParams, d: Demand, soc, torque_nm) -> np.ndar
     mot = np.where(soc > bat.soc_min, d.bsg_motoring_limit_nm, 0.0)
     gen = np.where(soc < bat.soc_max, d.bsg_generating_limit_nm, 0.0)
     # Never assist beyond the traction demand plus what the engine can absorb on fuel cut.
-    mot = np.minimum(mot, np.maximum(d.input_torque_nm + d.friction_nm, 0.0))
+    mot = np.minimum(mot, np.maximum(d.crank_torque_nm + d.friction_nm, 0.0))
     mot = _max_torque_for_power(params, n_e, bat.max_discharge_power_kw * 1e3, 1.0, mot)
     gen = _max_torque_for_power(params, n_e, -bat.max_charge_power_kw * 1e3, -1.0, gen)
     # Below soc_min the BSG must at least carry the auxiliary load (battery power <= 0).
@@ -94,7 +94,7 @@ class BaselineEcm:
             return np.zeros_like(d.engine_speed_rpm)
         p = params.ecm
         soc = np.asarray(soc, dtype=float)
-        t_dem = d.input_torque_nm
+        t_dem = d.crank_torque_nm
         n_e = d.engine_speed_rpm
         w = np.maximum(n_e * RPM_TO_RADPS, 1e-6)
         # 1. regen on locked overrun, beyond the engine's own drag.

@@ -39,6 +39,15 @@ class Body:
     """Air density [kg/m^3]."""
     gravity_mps2: float = param(9.81, "m/s^2", low=9.0, high=10.5)
     """Gravitational acceleration [m/s^2]."""
+    tire_friction_coefficient: float = param(0.9, "-", low=0.1, high=1.5)
+    """Peak tyre-road friction coefficient (dry asphalt) [-]."""
+    drive_axle_load_fraction: float = param(0.6, "-", low=0.3, high=1.0)
+    """Share of the weight on the driven (front) axle [-]."""
+
+    @property
+    def traction_limit_n(self) -> float:
+        """Largest tractive force the driven wheels transmit [N]."""
+        return self.tire_friction_coefficient * self.drive_axle_load_fraction * self.mass_kg * self.gravity_mps2
 
     @property
     def cda_m2(self) -> float:
@@ -68,8 +77,14 @@ class Transmission:
     """Lowest gear in which the converter clutch may lock [-]."""
     lockup_min_turbine_rpm: float = param(1000.0, "rpm", low=500.0, high=3000.0)
     """Converter locks above this turbine (gearbox input) speed [rpm]."""
+    converter_k_factor: float = param(150.0, "rpm/sqrt(N m)", low=50.0, high=400.0)
+    """Converter capacity factor K: pump speed = K sqrt(pump torque) [rpm/sqrt(N m)]."""
+    converter_stall_torque_ratio: float = param(1.9, "-", low=1.0, high=3.5)
+    """Turbine/pump torque ratio at stall (speed ratio 0) [-]."""
+    converter_coupling_speed_ratio: float = param(0.85, "-", low=0.5, high=0.99)
+    """Speed ratio of the coupling point (torque ratio 1 above it) [-]."""
     converter_slip_rpm_per_nm: float = param(2.5, "rpm/(N m)", low=0.0, high=20.0)
-    """Open-converter slip model: pump minus turbine speed per N m of pump torque [rpm/(N m)]."""
+    """Open converter above the coupling point: pump minus turbine speed per N m [rpm/(N m)]."""
 
     def validate(self, source: str) -> None:
         n = len(self.gear_ratios)

@@ -162,7 +162,8 @@ class ForwardPlant:
         p = self.params
         ecm = BaselineEcm() if ecm is None else ecm
         v = self.speed_mps
-        f_dem = float(road_load.tractive_force_n(p.body, v, accel_cmd_mps2, grade))
+        # The tyres transmit no more than their grip: a larger request is a trace miss.
+        f_dem = min(float(road_load.tractive_force_n(p.body, v, accel_cmd_mps2, grade)), p.body.traction_limit_n)
         hold = v <= 1e-6 and (accel_cmd_mps2 <= 0 or f_dem <= 0)
         if hold:
             return self._hold(dt_s, f_dem)

@@ -42,7 +42,11 @@ class Demand:
     gear: np.ndarray
     """Gear [-] (1-based)."""
     input_torque_nm: np.ndarray
-    """Requested gearbox input (pump) torque [N m]."""
+    """Requested gearbox input (turbine) torque [N m]."""
+    crank_torque_nm: np.ndarray
+    """Requested torque at the crankshaft (converter pump; = input torque when locked) [N m]."""
+    torque_ratio: np.ndarray
+    """Converter torque ratio turbine/pump (1 when locked or on overrun) [-]."""
     engine_speed_rpm: np.ndarray
     """Engine speed (0 = engine off) [rpm]."""
     locked: np.ndarray
@@ -69,7 +73,8 @@ def demand(params: VehicleParams, speed_mps, wheel_force_n, gear) -> Demand:
     g = np.broadcast_to(np.asarray(gear, dtype=np.int64), np.broadcast_shapes(f.shape, v.shape, np.shape(gear)))
     t_in = transmission.input_torque_nm(tr, r, f, g)
     n_t = transmission.turbine_speed_rpm(tr, r, v, g)
-    n_e, locked = transmission.converter(tr, params.engine.idle_rpm, g, n_t, t_in)
+    n_e, locked, t_ratio = transmission.converter(tr, params.engine.idle_rpm, g, n_t, t_in)
+    t_crank = t_in / t_ratio
     coupled = locked | (t_in > 0)
     off_rpm = 0.0 if start_stop_active(params) else params.engine.idle_rpm
     n_e = np.where(coupled, n_e, off_rpm)
@@ -79,6 +84,7 @@ def demand(params: VehicleParams, speed_mps, wheel_force_n, gear) -> Demand:
     fric = np.where(running, engine.friction_torque_nm(emap, n_e), 0.0)
     mot, gen = bsg.crank_torque_limits_nm(params.bsg, n_e)
     return Demand(wheel_force_n=np.broadcast_to(f, g.shape), gear=g, input_torque_nm=t_in,
+                  crank_torque_nm=t_crank, torque_ratio=t_ratio,
                   engine_speed_rpm=n_e, locked=locked, coupled=coupled, full_load_nm=full,
                   friction_nm=fric, bsg_motoring_limit_nm=mot, bsg_generating_limit_nm=gen,
                   speed_ok=n_e <= params.engine.max_rpm)
@@ -139,17 +145,17 @@ def resolve(params: VehicleParams, d: Demand, bsg_torque_nm) -> Resolved:
     tb = np.where(running & params.bsg.enabled, tb_req, 0.0)
     bsg_ok = (tb <= d.bsg_motoring_limit_nm + _EPS_NM) & (tb >= -d.bsg_generating_limit_nm - _EPS_NM)
     t_alt = alternator_torque_nm(params, n_e)
-    t_dem = np.where(d.coupled, d.input_torque_nm, 0.0)
+    t_dem = np.where(d.coupled, d.crank_torque_nm, 0.0)
     te_req = t_dem - tb + t_alt
     over = te_req > d.full_load_nm + _EPS_NM
-    under = (te_req < -d.friction_nm - _EPS_NM) & (d.input_torque_nm > 0)
+    under = (te_req < -d.friction_nm - _EPS_NM) & (d.crank_torque_nm > 0)
     te = np.minimum(np.maximum(te_req, -d.friction_nm), d.full_load_nm)
     te = np.where(running, te, 0.0)
     emap = params.fuel_map
     n_eval = np.where(running, n_e, params.engine.idle_rpm)
     t_fuel = te if params.engine.fuel_cutoff else np.maximum(te, 0.0)
     fuel = np.where(running, engine.fuel_rate_gps(emap, n_eval, t_fuel), 0.0)
-    t_deliv = np.where(d.coupled, te + tb - t_alt, 0.0)
+    t_deliv = np.where(d.coupled, (te + tb - t_alt) * np.where(d.locked, 1.0, d.torque_ratio), 0.0)
     f_pt = transmission.wheel_force_n(params.transmission, params.body.wheel_radius_m, t_deliv, d.gear)
     brake = np.minimum(d.wheel_force_n - f_pt, 0.0)
     p_batt = bsg.electrical_power_w(params.bsg, n_eval, tb) + aux_battery_power_w(params)

@@ -5,7 +5,8 @@ A segment goes from speed v0 to v1 over distance dd at constant acceleration
 powertrain is evaluated once at the mean speed ``(v0 + v1) / 2`` with the
 drag at the time mean of v^2, ``(v0^2 + v0 v1 + v1^2) / 3``. The gear is the
 shift schedule's at that speed and load, kicked down while the scheduled gear
-cannot deliver the torque. A segment that starts from standstill pays one
+cannot deliver the torque. Tractive forces beyond tyre grip and decelerations
+beyond the brakes are infeasible. A segment that starts from standstill pays one
 engine start (start-stop). Standstill itself is ``standstill``.
 """
 
@@ -90,7 +91,7 @@ def _evaluate(params: VehicleParams, v0, v1, dd, grade, policy: BsgPolicy, soc) 
         gear = np.where(put, g, gear)
         feas = np.where(put, ok, feas)
         chosen |= take
-    brake_ok = accel >= -params.driver.max_brake_decel_mps2 - 1e-9
+    brake_ok = (accel >= -params.driver.max_brake_decel_mps2 - 1e-9) & (force <= body.traction_limit_n)
     i, cur_ok = battery.current_a(params.battery, soc, out["pb"])
     dsoc = battery.soc_rate_per_s(params.battery, i) * dt
     fuel = out["fuel"] * dt
@@ -151,20 +152,35 @@ def standstill(params: VehicleParams, duration_s, soc=None):
 
 
 def max_traction_force_n(params: VehicleParams, speed_mps, with_bsg: bool = True) -> np.ndarray:
-    """Largest wheel force over all gears: full-load engine (+ BSG assist) [N]."""
+    """Largest wheel force over all gears: full-load engine (+ BSG assist) through the converter,
+    capped by tyre grip on the driven axle [N].
+
+    Per gear, the largest gearbox input torque whose crank torque (converter
+    included) the engine, with the BSG's assist, can supply is found by bisection.
+    """
+    from ecotai.vehicle.bsg import crank_torque_limits_nm
+
     tr, r = params.transmission, params.body.wheel_radius_m
     v = np.asarray(speed_mps, dtype=float)
     best = np.zeros_like(v)
+    use_bsg = with_bsg and params.bsg.enabled
+    t_hi0 = 3.0 * tr.converter_stall_torque_ratio * float(np.max(params.fuel_map.full_load_nm)) + 500.0
     for g in range(1, tr.n_gears + 1):
         n_t = transmission.turbine_speed_rpm(tr, r, v, g)
-        n_e = np.maximum(n_t, params.engine.idle_rpm)
-        t = engine_mod.full_load_torque_nm(params.fuel_map, n_e) - alternator_torque_nm(params, n_e)
-        if with_bsg and params.bsg.enabled:
-            from ecotai.vehicle.bsg import crank_torque_limits_nm
 
-            t = t + crank_torque_limits_nm(params.bsg, n_e)[0]
-        f = transmission.wheel_force_n(tr, r, t, g)
+        def surplus(t_in, g=g, n_t=n_t):
+            n_e, _, ratio = transmission.converter(tr, params.engine.idle_rpm, g, n_t, t_in)
+            avail = engine_mod.full_load_torque_nm(params.fuel_map, n_e) - alternator_torque_nm(params, n_e)
+            if use_bsg:
+                avail = avail + crank_torque_limits_nm(params.bsg, n_e)[0]
+            return avail - t_in / ratio, n_e
+
+        lo, hi = np.zeros_like(v), np.full_like(v, t_hi0)
+        for _ in range(40):
+            mid = 0.5 * (lo + hi)
+            ok = surplus(mid)[0] >= 0
+            lo, hi = np.where(ok, mid, lo), np.where(ok, hi, mid)
+        n_e = surplus(lo)[1]
+        f = transmission.wheel_force_n(tr, r, lo, g)
         best = np.where(n_e <= params.engine.max_rpm, np.maximum(best, f), best)
-    return best
-
-
+    return np.minimum(best, params.body.traction_limit_n)

@@ -5,9 +5,10 @@ when the engine drives the wheels and ``ratio / efficiency`` when the wheels
 drive the engine (overrun), so losses always oppose the flow.
 
 The torque converter locks above ``lockup_min_turbine_rpm`` in gears from
-``lockup_min_gear`` up. Below lock-up the simple slip model sets the pump
-(engine) speed to ``max(idle, turbine + k_slip x pump torque)`` with unit torque
-ratio: the slip power ``torque x (pump - turbine speed)`` is lost as heat.
+``lockup_min_gear`` up. Open, it follows a K-factor capacity model with torque
+multiplication below the coupling point and a linear slip above it (see
+``converter``); the slip power ``pump torque x pump speed - turbine torque x
+turbine speed`` is lost as heat.
 """
 
 from __future__ import annotations
@@ -89,13 +90,26 @@ def shift_with_hysteresis(trans: Transmission, gear: int, speed_mps: float, load
     return gear
 
 
-def converter(trans: Transmission, idle_rpm: float, gear, turbine_rpm, pump_torque_nm):
-    """Torque-converter state: ``(engine_speed_rpm, locked)``.
+def converter(trans: Transmission, idle_rpm: float, gear, turbine_rpm, turbine_torque_nm):
+    """Torque-converter state: ``(engine_speed_rpm, locked, torque_ratio)``.
 
-    Locked: the engine turns with the turbine. Open: slip model (see module doc).
+    Locked: the engine turns with the turbine, torque ratio 1. Open, with turbine
+    (gearbox input) torque T_t > 0: capacity ``n_p = K sqrt(T_p)`` with torque ratio
+    ``TR = TR_0 - (TR_0 - 1) SR / SR_c`` below the coupling point SR_c (SR = n_t / n_p,
+    T_p = T_t / TR), solved in closed form:
+    ``n_p = (c n_t + sqrt(c^2 n_t^2 + 4 TR_0 K^2 T_t)) / (2 TR_0)``, ``c = (TR_0 - 1) / SR_c``;
+    above the coupling point TR = 1 and ``n_p = max(K sqrt(T_t), n_t + k_slip T_t)``.
+    The pump never turns slower than idle. With T_t <= 0 the pump idles (TR = 1).
     """
-    t_rpm = np.asarray(turbine_rpm, dtype=float)
-    locked = (np.asarray(gear) >= trans.lockup_min_gear) & (t_rpm >= trans.lockup_min_turbine_rpm)
-    slip = trans.converter_slip_rpm_per_nm * np.maximum(np.asarray(pump_torque_nm, dtype=float), 0.0)
-    open_rpm = np.maximum(idle_rpm, t_rpm + slip)
-    return np.where(locked, t_rpm, open_rpm), locked
+    n_t = np.asarray(turbine_rpm, dtype=float)
+    t_t = np.maximum(np.asarray(turbine_torque_nm, dtype=float), 0.0)
+    locked = (np.asarray(gear) >= trans.lockup_min_gear) & (n_t >= trans.lockup_min_turbine_rpm)
+    k, tr0, src = trans.converter_k_factor, trans.converter_stall_torque_ratio, trans.converter_coupling_speed_ratio
+    c = (tr0 - 1.0) / src
+    n_conv = (c * n_t + np.sqrt(c * c * n_t * n_t + 4.0 * tr0 * k * k * t_t)) / (2.0 * tr0)
+    in_conv = (t_t > 0) & (n_t < src * n_conv)
+    n_coup = np.maximum(k * np.sqrt(t_t), n_t + trans.converter_slip_rpm_per_nm * t_t)
+    n_open = np.maximum(np.where(in_conv, n_conv, n_coup), idle_rpm)
+    sr = n_t / n_open
+    tr = np.where(t_t > 0, np.maximum(1.0, tr0 - (tr0 - 1.0) * sr / src), 1.0)
+    return np.where(locked, n_t, n_open), locked, np.where(locked, 1.0, tr)
