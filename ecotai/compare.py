@@ -28,7 +28,7 @@ DEFAULT_RUNS: tuple[tuple[str, str | None], ...] = (
 STEP_S = 0.1
 #: Columns of the comparison table / CSV, in order.
 COLUMNS = ("controller", "predictor", "departure", "fuel_g", "travel_time_s", "fuel_saving_pct",
-           "time_change_pct", "soc_start", "soc_end", "min_gap_m", "min_gap_moving_m", "collisions",
+           "time_change_pct", "soc_start", "soc_end", "fuel_soc_corrected_g", "corrected_saving_pct", "min_gap_m", "min_gap_moving_m", "collisions",
            "red_light_violations", "stop_sign_violations", "fallbacks", "fallback_time_s",
            "mpc_solve_ms_median", "mpc_solve_ms_p95", "status")
 TRACE_KEYS = ("time_s", "ego_position_m", "ego_speed_mps", "lead_position_m", "lead_speed_mps", "gap_m")
@@ -83,6 +83,7 @@ def run_controller(scenario, ctrl, departure: int, *, recorder=None, progress: b
     s["min_gap_moving_m"] = (float(np.nanmin(gaps[moving[0]:])) if len(moving) and
                              np.isfinite(gaps[moving[0]:]).any() else None)
     s["control_period_s"] = scenario.control_period_s
+    s["fuel_soc_corrected_g"] = _soc_corrected(s)
     if eco:
         st = ctrl.stats()
         s["fallback_time_s"] = round(s["fallbacks"] * STEP_S, 1)
@@ -143,6 +144,16 @@ class _DeferredSummary:
         return getattr(self._log, name)
 
 
+def _soc_corrected(s: dict) -> float | None:
+    """Fuel corrected for the SoC difference (``ecotai.cycles.soc_corrected_fuel_g``) [g]."""
+    if s.get("soc_start") is None or s.get("soc_end") is None or not math.isfinite(s.get("fuel_g", math.nan)):
+        return None
+    from ecotai.cycles import soc_corrected_fuel_g
+    from ecotai.vehicle.params import load_vehicle
+
+    return float(soc_corrected_fuel_g(load_vehicle(), s["fuel_g"], s["soc_start"], s["soc_end"]))
+
+
 def _worker(args) -> dict:
     scenario, controller, predictor, departure, keep_trace = args
     import os
@@ -192,9 +203,11 @@ def _add_relative(rows: list[dict]) -> None:
     for r in rows:
         b = base.get(r.get("departure"))
         if b is None or "fuel_g" not in r:
-            r["fuel_saving_pct"] = r["time_change_pct"] = None
+            r["fuel_saving_pct"] = r["time_change_pct"] = r["corrected_saving_pct"] = None
             continue
         r["fuel_saving_pct"] = 100.0 * (b["fuel_g"] - r["fuel_g"]) / b["fuel_g"]
+        bc, rc = b.get("fuel_soc_corrected_g"), r.get("fuel_soc_corrected_g")
+        r["corrected_saving_pct"] = 100.0 * (bc - rc) / bc if bc and rc is not None else None
         r["time_change_pct"] = 100.0 * (r["travel_time_s"] - b["travel_time_s"]) / b["travel_time_s"]
 
 
@@ -213,7 +226,7 @@ def averages(rows: list[dict]) -> list[dict]:
     for (c, p), rs in groups.items():
         ok = [r for r in rs if "fuel_g" in r]
         a = {"controller": c, "predictor": p, "runs": len(ok), "departures": [r["departure"] for r in ok]}
-        for k in ("fuel_g", "travel_time_s", "soc_start", "soc_end", "mpc_solve_ms_median",
+        for k in ("fuel_g", "travel_time_s", "soc_start", "soc_end", "fuel_soc_corrected_g", "mpc_solve_ms_median",
                   "mpc_solve_ms_p95", "fallback_time_s"):
             a[k] = _mean(r.get(k) for r in ok)
         for k in ("collisions", "red_light_violations", "stop_sign_violations", "fallbacks"):
@@ -228,8 +241,10 @@ def averages(rows: list[dict]) -> list[dict]:
         if base and base["fuel_g"] and a["fuel_g"] is not None:
             a["fuel_saving_pct"] = 100.0 * (base["fuel_g"] - a["fuel_g"]) / base["fuel_g"]
             a["time_change_pct"] = 100.0 * (a["travel_time_s"] - base["travel_time_s"]) / base["travel_time_s"]
+            bc, ac = base.get("fuel_soc_corrected_g"), a.get("fuel_soc_corrected_g")
+            a["corrected_saving_pct"] = 100.0 * (bc - ac) / bc if bc and ac is not None else None
         else:
-            a["fuel_saving_pct"] = a["time_change_pct"] = None
+            a["fuel_saving_pct"] = a["time_change_pct"] = a["corrected_saving_pct"] = None
     return out
 
 
@@ -248,16 +263,16 @@ def _fmt(v, nd: int = 1) -> str:
 
 def table_text(avgs: list[dict]) -> str:
     """The averages as a fixed-width table (the paper's Table 2 extended)."""
-    head = ("controller", "fuel [g]", "time [s]", "saving [%]", "time [%]", "SoC end", "min gap [m]",
-            "coll", "red", "stop", "fallbacks", "solve med [ms]", "solve p95 [ms]")
-    lines = ["  ".join(f"{h:>14s}" if i else f"{h:<12s}" for i, h in enumerate(head))]
+    head = ("controller", "fuel [g]", "time [s]", "saving [%]", "time [%]", "SoC end", "SoC-corr [%]",
+            "min gap [m]", "coll", "red", "stop", "fallbacks", "solve med [ms]", "solve p95 [ms]")
+    lines = ["  ".join(f"{h:>12s}" if i else f"{h:<12s}" for i, h in enumerate(head))]
     for a in avgs:
         vals = (label(a["controller"], a["predictor"]), _fmt(a["fuel_g"]), _fmt(a["travel_time_s"]),
                 _fmt(a["fuel_saving_pct"]), _fmt(a["time_change_pct"]), _fmt(a["soc_end"], 3),
-                _fmt(a["min_gap_m"], 2), _fmt(a["collisions"]), _fmt(a["red_light_violations"]),
+                _fmt(a["corrected_saving_pct"]), _fmt(a["min_gap_m"], 2), _fmt(a["collisions"]), _fmt(a["red_light_violations"]),
                 _fmt(a["stop_sign_violations"]), _fmt(a["fallbacks"]), _fmt(a["mpc_solve_ms_median"]),
                 _fmt(a["mpc_solve_ms_p95"]))
-        lines.append("  ".join(f"{v:>14s}" if i else f"{v:<12s}" for i, v in enumerate(vals)))
+        lines.append("  ".join(f"{v:>12s}" if i else f"{v:<12s}" for i, v in enumerate(vals)))
     return "\n".join(lines)
 
 
