@@ -1,13 +1,15 @@
 """How much Rerun logging costs: per-step SimLogger time, and a real run with and without it.
 
-Prints JSON. ``synthetic``: SimLogger.step with a realistic payload (plant state,
+Prints JSON. ``synthetic``: SimLogger.step (in-process Recorder) with a realistic payload (plant state,
 lead, 5 signals, a 40-boundary plan re-solved every 10 steps and a 50-point lead
 prediction; optionally the cost-to-go slice) for ``--steps`` steps: ms per step.
 ``simulation`` (with ``--sim``): a real co-simulation run with a recorder; the wall
-time spent inside the logger's calls (rerun import and file opening included) over
-the run's wall time, plus ``import rerun`` timed in a fresh process, is
-``overhead_frac_direct`` (target <= 0.10); paired runs without
-a recorder give ``overhead_frac_paired`` too (noisy on a shared machine).
+time spent inside the logger's calls over the run's wall time is
+``overhead_frac_direct`` (target <= 0.10). With the default child-process writer
+(``BackgroundRecorder``) that is the queueing cost only; with ``--inline`` the
+in-process ``Recorder`` does the Rerun work and ``import rerun`` (timed in a fresh
+process) is added. Paired runs without a recorder give ``overhead_frac_paired``
+(noisy on a shared machine).
 
     python benchmarks/logging_overhead.py --steps 3000
     python benchmarks/logging_overhead.py --sim --controller baseline
@@ -57,7 +59,7 @@ def synthetic(steps: int, log_dp: bool) -> dict | None:
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "bench.rrd"
         t0 = time.perf_counter()
-        log = SimLogger(path, log_dp=log_dp)
+        log = SimLogger(path, log_dp=log_dp, background=False)
         log.start({"benchmark": True}, signals=[{"id": f"J{i}", "position_m": 1000.0 * (i + 1)} for i in range(5)])
         t1 = time.perf_counter()
         for k, (t, plant, obs, cmd, states) in enumerate(payloads):
@@ -114,15 +116,17 @@ def simulation(args) -> dict:
             if record:
                 cls = _timed_logger_class()
                 cls.spent_s = 0.0
-                rec = cls(Path(tmp) / "run.rrd")
+                rec = cls(Path(tmp) / "run.rrd", background=not args.inline)
                 cls.spent_s += time.perf_counter() - t0
             res = run_simulation(scenario, ctrl, args.departure, recorder=rec)
             wall = time.perf_counter() - t0
             spent = type(rec).spent_s if record else 0.0
         return wall, spent, res.summary
 
-    import_s = _rerun_import_s()  # counted once, from a fresh process ...
-    import ecotai.record.steplog  # noqa: F401  ... so not again inside the timed logger calls
+    import_s = 0.0
+    if args.inline:  # rerun is imported by this process: count it once, from a fresh process ...
+        import_s = _rerun_import_s()
+        import ecotai.record.recorder  # noqa: F401  ... so not again inside the timed logger calls
     runs = []
     if args.repeats == 0:  # one recorded run, no paired run without logging
         w1, spent, summary = once(True)
@@ -136,7 +140,8 @@ def simulation(args) -> dict:
     spent = float(np.median([r["logging_s"] for r in runs]))
     wall = float(np.median([r["wall_s_with"] for r in runs]))
     base = float(np.median([r["wall_s_without"] for r in runs])) if args.repeats else None
-    return {"scenario": args.scenario, "controller": args.controller,
+    return {"writer": "inline" if args.inline else "background", "scenario": args.scenario,
+            "controller": args.controller,
             "predictor": args.predictor if opts else None, "departure": args.departure,
             "control_steps": summary.get("control_steps"), "travel_time_s": summary.get("travel_time_s"),
             "runs": runs, "logging_s_median": spent, "wall_s_with_median": wall, "wall_s_without_median": base,
@@ -147,7 +152,7 @@ def simulation(args) -> dict:
 def _rerun_import_s() -> float:
     """Wall time of ``import rerun`` in a fresh process that has already imported the simulation."""
     code = ("import time, ecotai.sim.cosim, ecotai.controllers; t = time.perf_counter(); "
-            "import ecotai.record.steplog; print(time.perf_counter() - t)")
+            "import ecotai.record.recorder; print(time.perf_counter() - t)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     return float(out.stdout.strip().splitlines()[-1])
 
@@ -161,6 +166,8 @@ def main() -> None:
     ap.add_argument("--controller", default="eco")
     ap.add_argument("--predictor", default="cv")
     ap.add_argument("--departure", type=int, default=0)
+    ap.add_argument("--inline", action="store_true",
+                    help="write in this process (Recorder) instead of the child writer (BackgroundRecorder)")
     ap.add_argument("--repeats", type=int, default=2, help="paired runs with/without logging (default 2; 0: one recorded run only)")
     args = ap.parse_args()
     out = {"cpu_count": os.cpu_count(), "python": sys.version.split()[0]}

@@ -19,6 +19,7 @@ from __future__ import annotations
 import atexit
 import os
 import pickle
+import select
 import signal
 import subprocess
 import sys
@@ -69,7 +70,7 @@ class BackgroundRecorder:
         self._failed = False
         self._child = subprocess.Popen(
             [sys.executable, "-m", "ecotai.record.background", str(self.path), application_id],
-            stdin=subprocess.PIPE, stdout=subprocess.DEVNULL,
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE,
             env={**os.environ, "PYTHONWARNINGS": "ignore"},
         )
         self._thread = threading.Thread(target=self._pump, name="ecotai-recorder", daemon=True)
@@ -171,14 +172,19 @@ class BackgroundRecorder:
             self._child.stdin.close()
         except OSError:
             pass
-        try:
-            rc = self._child.wait(timeout=self._close_timeout_s)
-        except subprocess.TimeoutExpired:
-            self._child.kill()
+        # The child prints "done" once the file is complete; its interpreter shutdown
+        # after that is not waited for.
+        done = False
+        if not self._failed:
+            ready, _, _ = select.select([self._child.stdout], [], [], self._close_timeout_s)
+            done = bool(ready) and self._child.stdout.readline().strip() == b"done"
+        if not done:
+            if self._child.poll() is None:
+                self._child.kill()
             rc = self._child.wait()
-        if rc != 0 or self._failed:
             warnings.warn(f"{self.path}: the recording writer failed (exit code {rc}); "
                           "the recording may be incomplete", RuntimeWarning, stacklevel=2)
+        self._child.stdout.close()
 
     @property
     def closed(self) -> bool:
@@ -224,6 +230,8 @@ def _child_main(argv: list[str]) -> int:
                     getattr(rec, name)(*args, **kwargs)
     finally:
         rec.close()
+    sys.stdout.write("done\n")
+    sys.stdout.flush()
     return 0
 
 
