@@ -1,6 +1,8 @@
 """Rerun recordings: the only package that imports rerun.
 
-- :class:`~ecotai.record.recorder.Recorder` writes an ``.rrd`` file (no viewer spawned).
+- :class:`~ecotai.record.recorder.Recorder` writes an ``.rrd`` file (no viewer spawned);
+  :class:`~ecotai.record.background.BackgroundRecorder` has the same methods and does the
+  Rerun work in a child process (what ``SimLogger(path)`` uses).
 - :class:`~ecotai.record.steplog.SimLogger` logs the co-simulation's control steps.
 - :mod:`ecotai.record.reader` reads a recording back (``read_summary``, ``read_recording``).
 
@@ -14,6 +16,7 @@ from typing import Any
 
 _EXPORTS = {
     "Recorder": "ecotai.record.recorder",
+    "BackgroundRecorder": "ecotai.record.background",
     "unit_from_name": "ecotai.record.recorder",
     "SimLogger": "ecotai.record.steplog",
     "read_summary": "ecotai.record.reader",
