@@ -63,6 +63,9 @@ class MpcSettings:
     """Radar range [m]; the gap's upper bound when ``keep_lead_in_range``."""
     gap_margin_m: float = param(1.0, "m", low=0.0, high=20.0)
     """Planned gaps keep this much more than the safe-gap rule (tracking margin over d0) [m]."""
+    blocked_time_weight: float = param(0.1, "-", low=0.0, high=1.0)
+    """When a stopped predicted lead ends the horizon early, the time part of the stage cost is
+    scaled by this: arriving sooner behind a standing car saves no trip time [-]."""
     keep_lead_in_range: bool = param(False)
     """Bound the planned gap by the radar range (off: a plan may stop at a red while the
     predicted lead drives on out of range)."""
@@ -118,8 +121,12 @@ class MpcPlan:
         vk = np.repeat(self.speed_mps, 2)
         return float(np.interp(t_abs_s, tk, vk))
 
-    def bsg_at(self, t_abs_s: float) -> float:
-        """BSG torque of the stage being driven at absolute time t [N m]."""
+    def bsg_at(self, t_abs_s: float) -> float | None:
+        """BSG torque of the stage being driven at absolute time t [N m]; None while the plan
+        stands at a boundary (the ECM's start-stop keeps the engine off)."""
+        ka = int(np.searchsorted(self.time_s, t_abs_s, side="right") - 1)
+        if 0 <= ka < len(self.depart_s) and t_abs_s < self.depart_s[ka] and self.speed_mps[ka] == 0:
+            return None
         k = int(np.searchsorted(self.depart_s, t_abs_s, side="right") - 1)
         return float(self.bsg_torque_nm[min(max(k, 0), len(self.bsg_torque_nm) - 1)])
 
@@ -145,6 +152,11 @@ class ShortTermMpc:
         first_settings["accel_max_mps2"] = settings.accel_max_mps2 * mpc.first_stage_slack
         first_settings["decel_max_mps2"] = settings.decel_max_mps2 * mpc.first_stage_slack
         self._first_settings = ProblemSettings(**first_settings)
+        gm, wb = settings.gamma, mpc.blocked_time_weight
+        t = plan.tables
+        self._cost_blocked = np.where(np.isfinite(t.stage_cost),
+                                      gm * t.stage_fuel_g + (1 - gm) * wb * t.stage_dt[..., None], np.inf)
+        self._wait_blocked = gm * fuel_w + (1 - gm) * wb * mpc.dt_grid_s
 
     # ----------------------------------------------------------------- building
     def _first_stage_row(self, length_m: float, grade: float, v0: float):
@@ -211,6 +223,7 @@ class ShortTermMpc:
         v0 = 0.0 if standing else v_mps
         i0 = int(np.clip(round(v0 / g.dv), 0, nv - 1))
         kN = min(k_first + ms.horizon_stages - (0 if starts_at_boundary else 1), Ng)
+        kN_nominal = kN
         # lead arrays from now (lead_t0_s = -t_off in horizon time)
         lead_kw: dict = {"has_lead": False}
         lt_abs = lp = None
@@ -268,12 +281,18 @@ class ShortTermMpc:
         c0 = np.full((1, nv, no, nu), np.inf)
         d0 = np.zeros((1, nv, no, nu))
         dt0 = np.full((1, nv, no), np.inf)
+        blocked = kN < kN_nominal
+        if blocked:  # see MpcSettings.blocked_time_weight
+            gm, wb = self.settings.gamma, ms.blocked_time_weight
+            cost_row = np.where(np.isfinite(cost_row),
+                                gm * fuel_row + (1 - gm) * wb * np.where(np.isfinite(dt_row), dt_row, 0.0)[:, None],
+                                np.inf)
         c0[0, i0] = np.where(jin[:, None], cost_row[jc], np.inf)
         d0[0, i0] = np.where(jin[:, None], dsoc_row[jc], 0.0)
         dt0[0, i0] = np.where(jin, dt_row[jc], np.inf)
         b0 = np.zeros((1, nv, no, nu))
         b0[0, i0] = np.where(jin[:, None], tq_row[jc], 0.0)
-        stage_cost = np.concatenate([t.stage_cost, c0])
+        stage_cost = np.concatenate([self._cost_blocked if blocked else t.stage_cost, c0])
         stage_dsoc = np.concatenate([t.stage_dsoc, d0])
         stage_dt = np.concatenate([t.stage_dt, dt0])
         profile = np.concatenate([[P0], rest_prof]).astype(np.int32)
@@ -314,8 +333,9 @@ class ShortTermMpc:
             stage_cost=stage_cost, stage_dsoc=stage_dsoc, stage_dt=stage_dt, stage_profile=profile,
             v_max_index=vmax, terminal_cost=lt.terminal_cost(int(glob[-1])),
             boundary_position_m=bpos, window_start=wst, window_end=wen,
-            wait_cost=self.wait_cost, wait_dsoc=self.wait_dsoc, **lead_kw)
-        meta = dict(stage_bsg_nm=np.concatenate([t.stage_bsg_nm, b0]), k_global=glob, t_offset_s=t_off, t0_abs=t0_abs, i0=i0, soc0=soc0,
+            wait_cost=self._wait_blocked if blocked else self.wait_cost, wait_dsoc=self.wait_dsoc,
+            **lead_kw)
+        meta = dict(blocked=blocked, stage_bsg_nm=np.concatenate([t.stage_bsg_nm, b0]), k_global=glob, t_offset_s=t_off, t0_abs=t0_abs, i0=i0, soc0=soc0,
                     fuel_row=fuel_row, lead_time_s=lt_abs, lead_position_m=lp)
         return prob, meta
 

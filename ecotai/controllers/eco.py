@@ -319,6 +319,8 @@ class EcoController:
             else:
                 target = self.plan.speed_at(obs.time_s + max(st.lookahead_s, hold))
                 bsg = self.plan.bsg_at(obs.time_s) if st.command_bsg else None
+                if target < st.mpc.stopped_mps and obs.speed_mps < st.mpc.stopped_mps:
+                    bsg = None  # standing: leave start-stop to the ECM
                 plan_dict = self._plan_dict(self.plan)
         if pend is not None:
             # stopping profile to the stop sign, as the speed wanted one call period ahead
