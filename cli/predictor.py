@@ -41,13 +41,13 @@ def _progress_bar(total: int, desc: str):
     return bar, update
 
 
-def _train_one(tracks, dirs, th, tp, epochs, hidden, stride, seed, device, threads, command):
+def _train_one(tracks, dirs, th, tp, epochs, hidden, stride, seed, device, threads, command, windows_per_epoch):
     from ecotai.predictor.data import split_by_vehicle
     from ecotai.predictor.evaluate import evaluate_tracks
     from ecotai.predictor.train import TrainConfig, train_gru
 
     cfg = TrainConfig(th_s=th, tp_s=tp, epochs=epochs, hidden=hidden, stride_s=stride, seed=seed,
-                      device=device, threads=threads)
+                      device=device, threads=threads, windows_per_epoch=windows_per_epoch)
     bar, update = _progress_bar(epochs, f"GRU-ED [{th:g},{tp:g}]")
     try:
         pred, rep = train_gru(tracks, cfg, meta={"command": command, "data": _describe_data(dirs, tracks)},
@@ -83,11 +83,13 @@ def predictor() -> None:
 @click.option("--epochs", type=int, default=40, show_default=True, help="Maximum epochs (early stopping on validation).")
 @click.option("--hidden", type=int, default=64, show_default=True, help="GRU hidden size.")
 @click.option("--stride", type=float, default=0.2, show_default=True, help="Training window spacing [s].")
+@click.option("--windows-per-epoch", type=int, default=60000, show_default=True,
+              help="Random training windows drawn per epoch.")
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of split, weights and batches.")
 @click.option("--device", default="cpu", show_default=True, help="Torch device: cpu or cuda.")
 @click.option("--threads", type=int, default=1, show_default=True, help="Torch CPU threads (1 is fastest on a shared machine).")
 @click.option("--json", "as_json", is_flag=True, help="Print the training report as JSON.")
-def train(th, tp, data, out, epochs, hidden, stride, seed, device, threads, as_json) -> None:
+def train(th, tp, data, out, epochs, hidden, stride, windows_per_epoch, seed, device, threads, as_json) -> None:
     """Train GRU-ED; 30 % of the vehicles are held out and scored after training.
 
     \b
@@ -102,8 +104,10 @@ def train(th, tp, data, out, epochs, hidden, stride, seed, device, threads, as_j
     out = Path(out or f"gru_th{th:g}_tp{tp:g}.pt")
     command = "ecotai predictor train " + " ".join(
         [f"--th {th:g} --tp {tp:g}"] + [f"--data {shlex.quote(str(d))}" for d in data]
-        + [f"--epochs {epochs} --hidden {hidden} --stride {stride:g} --seed {seed}"])
-    pred, rep, res = _train_one(tracks, dirs, th, tp, epochs, hidden, stride, seed, device, threads, command)
+        + [f"--epochs {epochs} --hidden {hidden} --stride {stride:g} --windows-per-epoch {windows_per_epoch} "
+           f"--seed {seed}"])
+    pred, rep, res = _train_one(tracks, dirs, th, tp, epochs, hidden, stride, seed, device, threads, command,
+                                windows_per_epoch)
     pred.save(out)
     summary = {"weights": str(out), "best_epoch": rep.best_epoch, "epochs_run": len(rep.val_rmse_mps),
                "val_rmse_mps": min(rep.val_rmse_mps), "train_seconds": round(rep.seconds, 1),
@@ -124,13 +128,15 @@ def train(th, tp, data, out, epochs, hidden, stride, seed, device, threads, as_j
 @click.option("--tp", "tp", type=float, default=5.0, show_default=True, help="Prediction length Tp [s].")
 @click.option("--weights", type=click.Path(dir_okay=False), default=None,
               help="GRU-ED weights [default: the shipped weights for Th, Tp].")
+@click.option("--variant", type=click.Choice(["default", "human"]), default="default", show_default=True,
+              help="Shipped weights: default (NGSIM + SUMO training) or human (NGSIM only).")
 @click.option("--split", type=click.Choice(["all", "test"]), default="all", show_default=True,
               help="all tracks, or only the held-out test vehicles of the weights' training split.")
 @click.option("--stride", type=float, default=1.0, show_default=True, help="Window spacing [s].")
 @click.option("--plots", type=click.Path(file_okay=False), default=None,
               help="Folder for PNGs of predicted vs actual speed and a correlation plot.")
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
-def evaluate(data, th, tp, weights, split, stride, plots, as_json) -> None:
+def evaluate(data, th, tp, weights, variant, split, stride, plots, as_json) -> None:
     """RMSE [m/s] of GRU-ED, constant velocity and constant acceleration, overall and per second.
 
     Every leader and follower track is a target. Tracks shorter than Th + Tp
@@ -140,12 +146,18 @@ def evaluate(data, th, tp, weights, split, stride, plots, as_json) -> None:
     Example:
       ecotai predictor evaluate --data ../shared/data/ngsim_i80/pairs --th 5 --tp 5
       ecotai predictor evaluate --data ../shared/data/ngsim_i80/pairs --split test --json
+      ecotai predictor evaluate --data ../shared/data/ngsim_i80/pairs --th 10 --tp 20 --variant human
     """
     from ecotai.predictor.base import make_predictor
     from ecotai.predictor.data import load_tracks, split_by_vehicle
     from ecotai.predictor.evaluate import evaluate_tracks
 
-    gru = make_predictor("gru", th, tp, weights=weights)
+    if weights is None and variant == "human":
+        from ecotai.predictor.gru import load_default_gru
+
+        gru = load_default_gru(th, tp, variant="human")
+    else:
+        gru = make_predictor("gru", th, tp, weights=weights)
     tracks = load_tracks(data)
     if split == "test":
         cfg = gru.meta.get("train_config", {})
@@ -161,11 +173,12 @@ def evaluate(data, th, tp, weights, split, stride, plots, as_json) -> None:
         return
     click.echo(f"[Th, Tp] = [{th:g}, {tp:g}] s, {res.n_windows} windows from {res.n_tracks} tracks"
                + (f" ({res.n_tracks_skipped} shorter than Th + Tp skipped)" if res.n_tracks_skipped else ""))
-    secs = "".join(f"{k + 1:>7d}s" for k in range(len(res.per_second["cv"])))
-    click.echo(f"{'predictor':<10}{'RMSE':>8}  per second [m/s]:{secs}")
+    click.echo("RMSE [m/s] over the whole window and per second of the prediction horizon")
+    secs = "".join(f"{f'{k + 1}s':>7}" for k in range(len(res.per_second["cv"])))
+    click.echo(f"{'predictor':<10}{'all':>7} |{secs}")
     for name, label in (("gru", "GRU-ED"), ("cv", "CV"), ("ca", "CA")):
-        per = "".join(f"{x:8.3f}" for x in res.per_second[name])
-        click.echo(f"{label:<10}{res.rmse_mps[name]:8.3f}  {'':17}{per}")
+        per = "".join(f"{x:7.3f}" for x in res.per_second[name])
+        click.echo(f"{label:<10}{res.rmse_mps[name]:7.3f} |{per}")
     click.echo(f"GRU-ED is {100 * res.improvement_over_cv():.1f} % below constant velocity")
 
 
@@ -173,14 +186,17 @@ def evaluate(data, th, tp, weights, split, stride, plots, as_json) -> None:
 @click.option("--data", multiple=True, metavar="DIR", help="Folder(s) of pair CSVs (default: NGSIM I-80 pairs).")
 @click.option("--pairs", default="5:5,5:10,5:20,10:10,10:20,20:20", show_default=True,
               help="[Th, Tp] pairs as Th:Tp, comma-separated [s].")
-@click.option("--epochs", type=int, default=40, show_default=True, help="Maximum epochs per model.")
+@click.option("--epochs", type=int, default=15, show_default=True, help="Maximum epochs per model.")
+@click.option("--windows-per-epoch", type=int, default=40000, show_default=True,
+              help="Training windows per epoch at [5, 5]; longer windows get proportionally fewer "
+                   "(same GRU steps, so every model trains in about the same time).")
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of split, weights and batches.")
 @click.option("--threads", type=int, default=1, show_default=True, help="Torch CPU threads (1 is fastest on a shared machine).")
 @click.option("--device", default="cpu", show_default=True, help="Torch device: cpu or cuda.")
 @click.option("--out-dir", type=click.Path(file_okay=False), default="sensitivity", show_default=True,
               help="Folder for weights, sensitivity.csv and PNGs.")
 @click.option("--json", "as_json", is_flag=True, help="Print the table as JSON.")
-def sensitivity(data, pairs, epochs, seed, threads, device, out_dir, as_json) -> None:
+def sensitivity(data, pairs, epochs, windows_per_epoch, seed, threads, device, out_dir, as_json) -> None:
     """Train and score GRU-ED for each [Th, Tp] pair beside the paper's numbers and CV/CA.
 
     Each model trains on 70 % of the vehicles and is scored on the other 30 %.
@@ -209,9 +225,11 @@ def sensitivity(data, pairs, epochs, seed, threads, device, out_dir, as_json) ->
     out.mkdir(parents=True, exist_ok=True)
     rows = []
     for th, tp in wanted:
-        command = (f"ecotai predictor sensitivity --pairs {th:g}:{tp:g} --epochs {epochs} --seed {seed}"
+        command = (f"ecotai predictor sensitivity --pairs {th:g}:{tp:g} --epochs {epochs} "
+                   f"--windows-per-epoch {windows_per_epoch} --seed {seed}"
                    + "".join(f" --data {shlex.quote(str(d))}" for d in data))
-        pred, rep, res = _train_one(tracks, dirs, th, tp, epochs, 64, 0.2, seed, device, threads, command)
+        wpe = max(1000, round(windows_per_epoch * 10.0 / (th + tp)))
+        pred, rep, res = _train_one(tracks, dirs, th, tp, epochs, 64, 0.2, seed, device, threads, command, wpe)
         pred.save(out / f"gru_th{th:g}_tp{tp:g}.pt")
         plot_examples(res, out / f"pred_vs_actual_th{th:g}_tp{tp:g}.png")
         plot_correlation(res, out / f"correlation_th{th:g}_tp{tp:g}.png")

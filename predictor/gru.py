@@ -22,8 +22,10 @@ scriptable) and trains on the true loss directly.
 Why speed changes: the head predicts ``v(t + k dt) - v(t)`` relative to the
 newest observed speed, scaled to [0, 1] by the training range. Constant
 velocity is then the all-zero change, so the network only has to learn the
-correction to the baseline; predicting absolute speed made early training
-worse than constant velocity. Predicted speeds are clipped at 0.
+correction to the baseline, and the forecast stays anchored at the true
+current speed. Scaled inputs are clipped to [0, 1] (the training range) at
+inference, so a speed above anything seen in training cannot drive the GRU
+into extrapolation; predicted speeds are clipped at 0.
 
 Weights files are ``torch.save`` dicts of tensors and plain values only, read
 back with ``torch.load(weights_only=True)``; the scaler, the window settings
@@ -34,6 +36,7 @@ tensors is written beside them.
 from __future__ import annotations
 
 import json
+import re
 import warnings
 from importlib import resources
 from pathlib import Path
@@ -106,7 +109,7 @@ class GRUPredictor:
         with torch.inference_mode():
             for i in range(0, h.shape[0], batch_size):
                 chunk = h[i:i + batch_size]
-                x = torch.from_numpy(self.scaler.transform(chunk)).to(self.device)
+                x = torch.from_numpy(np.clip(self.scaler.transform(chunk), 0.0, 1.0)).to(self.device)
                 y = self.runner(x).cpu().numpy().astype(np.float64)
                 out[i:i + batch_size] = chunk[:, -1:, 0] + self.scaler.target_inverse(y)
         return np.maximum(out, 0.0)
@@ -161,27 +164,36 @@ class GRUPredictor:
         return cls(model, scaler, th_s, tp_s, meta=ck.get("meta", {}), device=device, script=script)
 
 
-def default_weights_path(th_s: float, tp_s: float) -> Path:
-    """Path of the shipped weights ``predictor/weights/gru_th{th}_tp{tp}.pt``."""
-    name = f"gru_th{th_s:g}_tp{tp_s:g}.pt"
+_NAME_RE = re.compile(r"^gru_th(?P<th>\d+(?:\.\d+)?)_tp(?P<tp>\d+(?:\.\d+)?)(?:_(?P<variant>[a-z]+))?$")
+
+
+def default_weights_path(th_s: float, tp_s: float, variant: str = "") -> Path:
+    """Path of shipped weights ``predictor/weights/gru_th{th}_tp{tp}[_{variant}].pt``."""
+    name = f"gru_th{th_s:g}_tp{tp_s:g}" + (f"_{variant}" if variant else "") + ".pt"
     return Path(str(resources.files("ecotai.predictor") / "weights" / name))
 
 
-def shipped_windows() -> list[tuple[float, float]]:
-    """``[Th, Tp]`` pairs with shipped weights."""
+def shipped_windows(variant: str = "") -> list[tuple[float, float]]:
+    """``[Th, Tp]`` pairs with shipped weights of ``variant`` ("" = the defaults)."""
     folder = Path(str(resources.files("ecotai.predictor") / "weights"))
     out = []
-    for f in sorted(folder.glob("gru_th*_tp*.pt")):
-        th, tp = f.stem[len("gru_th"):].split("_tp")
-        out.append((float(th), float(tp)))
+    for f in folder.glob("gru_th*_tp*.pt"):
+        m = _NAME_RE.match(f.stem)
+        if m and (m["variant"] or "") == variant:
+            out.append((float(m["th"]), float(m["tp"])))
     return sorted(out)
 
 
-def load_default_gru(th_s: float = 5.0, tp_s: float = 5.0, device: str = "cpu", script: bool = True) -> GRUPredictor:
-    """The shipped GRU-ED for ``[th_s, tp_s]``; an error lists the shipped windows when absent."""
-    p = default_weights_path(th_s, tp_s)
+def load_default_gru(th_s: float = 5.0, tp_s: float = 5.0, device: str = "cpu", script: bool = True,
+                     variant: str = "") -> GRUPredictor:
+    """The shipped GRU-ED for ``[th_s, tp_s]``; an error lists the shipped windows when absent.
+
+    ``variant="human"`` loads the model trained on the NGSIM pairs alone (where shipped).
+    """
+    p = default_weights_path(th_s, tp_s, variant)
     if not p.is_file():
-        have = ", ".join(f"[{a:g}, {b:g}]" for a, b in shipped_windows()) or "none"
-        raise EcotaiError(f"no shipped GRU-ED weights for Th={th_s:g} s, Tp={tp_s:g} s (shipped: {have}); "
+        have = ", ".join(f"[{a:g}, {b:g}]" for a, b in shipped_windows(variant)) or "none"
+        what = f"{variant} " if variant else ""
+        raise EcotaiError(f"no shipped {what}GRU-ED weights for Th={th_s:g} s, Tp={tp_s:g} s (shipped: {have}); "
                           "train them with `ecotai predictor train`")
     return GRUPredictor.load(p, device=device, script=script)
