@@ -153,3 +153,16 @@ def test_long_prediction_strips_are_thinned(tmp_path):
     (_, lead), = [r for c in chunks if c.entity_path == "/plan/position" and not c.is_static
                   for r in c.to_record_batch().column("LineStrips2D:strips").to_pylist()]
     assert len(lead) <= 101 and lead[0] == pytest.approx([0.1, -21.0]) and lead[-1] == pytest.approx([100.1, -1021.0])
+
+
+def test_controller_events_from_the_plan(tmp_path):
+    path = tmp_path / "ev.rrd"
+    with SimLogger(path, background=False) as log:
+        log.start({"controller": "eco"})
+        log.step(1.0, 10, plant={"speed_mps": 1.0}, command={"target_speed_mps": 1.0, "plan": {
+            "events": ["replan: stop sign served", ("WARN", "horizon truncated")]}})
+        log.step(2.0, 20, plant={"speed_mps": 1.0}, command={"target_speed_mps": 1.0, "plan": {"events": "replan"}})
+        log.finish({})
+    ev = read_recording(path).events
+    assert [(e.time_s, e.level, e.text) for e in ev] == [
+        (1.0, "INFO", "replan: stop sign served"), (1.0, "WARN", "horizon truncated"), (2.0, "INFO", "replan")]

@@ -64,6 +64,22 @@ def _num(x: Any) -> float | None:
         return None
 
 
+def _as_events(events: Any) -> list[tuple[str, str]]:
+    """``plan["events"]``: a string, or a list of strings / ``(level, text)`` pairs."""
+    if not events:
+        return []
+    if isinstance(events, str):
+        return [("INFO", events)]
+    out = []
+    for e in events:
+        if isinstance(e, str):
+            out.append(("INFO", e))
+        else:
+            level, text = e
+            out.append((str(level), str(text)))
+    return out
+
+
 class SimLogger:
     """Logs a co-simulation run, one control step at a time, to an ``.rrd`` file.
 
@@ -197,7 +213,9 @@ class SimLogger:
                 prediction ``lead_time_s`` (absolute; default ``t_s`` + 0.1, 0.2, ...) with
                 ``lead_position_m`` and/or ``lead_speed_mps`` (a missing position is
                 integrated from the lead's current one, missing speeds are differentiated
-                from the positions); ``cost_to_go`` (2-D, ``log_dp``).
+                from the positions); ``cost_to_go`` (2-D, ``log_dp``); ``events``: text
+                events of the controller (a replan and why), strings (INFO) or
+                ``(level, text)`` pairs.
             d_safe_m: the safe-gap bound at this step [m] (None: from ``start``'s ``safe_gap``
                 rule with the ego's and the lead's speed, when there is a lead).
             signal_states: every signal's state now, ``{id: "G"|"Y"|"R"}`` or objects with
@@ -244,6 +262,8 @@ class SimLogger:
         rec.scalars(vals)
 
         plan = _get(command, "plan")
+        for item in _as_events(_get(plan, "events")):
+            rec.event(item[1], level=item[0])
         if plan is not None and self._steps % self.plan_every == 0:
             sig = self._plan_signature(plan)
             if sig is None or sig != self._last_plan:  # a plan kept between solves is logged once
