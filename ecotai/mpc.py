@@ -9,16 +9,22 @@ terminal cost — sweeps it with the kernels and reads the plan.
 Default sizes and why (2-core CPU shared with other work, real time = the
 solve well inside the 1 s control period):
 
-- N_H = 24 stages of Δd ≈ 10 m: ~240 m ahead, more than the distance a
-  comfortable stop from the top speed needs (20 m/s at 2 m/s² → 100 m) and
-  long enough to glide towards a red that turns green; beyond it the
-  long-term value J_LT carries the rest of the route.
-- t grid: 0.5 s steps over 64 s (129 points): one red phase plus the travel
-  time of the horizon fits, so a wait at a red is always representable.
-- v grid 0.5 m/s from 0 to the top speed limit (~41 points), SoC 11 points,
-  5 BSG levels, ~25 velocity offsets: ~1.4 M states × 125 controls per
-  solve, most controls cut by the comfort bounds; measured in
-  ``benchmarks``/``ecotai simulate --json`` (mpc_solve_ms_median, _p95).
+- N_H = 24 stages of Δd ≈ 10 m: ~240 m ahead, more than a comfortable stop
+  from the top speed needs (20 m/s at 2 m/s² → 100 m) and most of the 300 m
+  V2I range, so a red seen over V2I is inside the horizon within a few
+  seconds; beyond it the long-term value J_LT carries the rest of the route.
+  N_H = 30 (the whole V2I range) cost ~25 % more solve time for no fuel gain
+  in our runs.
+- t grid: 1 s steps over 100 s (101 points): the longest closed phase of
+  route19 (red + yellow ≈ 52 s) plus the time to drive the horizon from
+  standstill fits, so waiting at a red is always representable; 0.5 s steps
+  doubled the solve time.
+- v grid 0.5 m/s from 0 to the top speed limit (42 points), SoC 11 points,
+  5 BSG levels, 27 velocity offsets: 25 × 42 × 11 × 101 ≈ 1.2 M states and
+  135 controls each per solve (most cut by the comfort bounds).
+  Measured: ~120 ms median on an idle core, 0.3–0.6 s with the machine
+  shared by several jobs — see ``ecotai simulate --json`` (mpc_solve_ms_median,
+  mpc_solve_ms_p95) and the README.
 """
 
 from __future__ import annotations
@@ -64,8 +70,10 @@ class MpcSettings:
     gap_margin_m: float = param(1.0, "m", low=0.0, high=20.0)
     """Planned gaps keep this much more than the safe-gap rule (tracking margin over d0) [m]."""
     blocked_time_weight: float = param(0.1, "-", low=0.0, high=1.0)
-    """When a stopped predicted lead ends the horizon early, the time part of the stage cost is
-    scaled by this: arriving sooner behind a standing car saves no trip time [-]."""
+    """When a standing lead ends the horizon early, the time part of the stage cost is scaled by
+    this: arriving sooner behind a standing car saves no trip time [-]."""
+    stopped_lead_mps: float = param(2.0, "m/s", low=0.0, high=10.0)
+    """A measured lead speed below this counts as standing (for ``blocked_time_weight``) [m/s]."""
     keep_lead_in_range: bool = param(False)
     """Bound the planned gap by the radar range (off: a plan may stop at a red while the
     predicted lead drives on out of range)."""
@@ -281,7 +289,8 @@ class ShortTermMpc:
         c0 = np.full((1, nv, no, nu), np.inf)
         d0 = np.zeros((1, nv, no, nu))
         dt0 = np.full((1, nv, no), np.inf)
-        blocked = kN < kN_nominal
+        # a standing lead ahead ends the horizon early (see MpcSettings.blocked_time_weight)
+        blocked = kN < kN_nominal and lead is not None and lead.speed_mps < ms.stopped_lead_mps
         if blocked:  # see MpcSettings.blocked_time_weight
             gm, wb = self.settings.gamma, ms.blocked_time_weight
             cost_row = np.where(np.isfinite(cost_row),

@@ -45,8 +45,10 @@ StandstillModel = Callable[[float], tuple[float, float]]
 class ProblemSettings:
     """Grids, cost weight and comfort bounds of the eco-driving DP."""
 
-    gamma: float = param(0.6, "-", low=0.0, high=1.0)
-    """Weight of fuel against time: stage cost = γ·fuel_g + (1−γ)·dt_s [-]."""
+    gamma: float = param(0.8, "-", low=0.0, high=1.0)
+    """Weight of fuel against time: stage cost = γ·fuel_g + (1−γ)·dt_s [-]. On route19
+    (departure 0, eco+cv) 0.6 cost 2.7 % more fuel than the human baseline, 0.8 saved
+    4 % at +2.5 % travel time, 0.9 saved 6.6 % at +7.7 % time."""
     dv_mps: float = param(0.5, "m/s", low=0.05, high=5.0)
     """Velocity grid spacing [m/s]; the grid runs from 0 to the route's top speed limit."""
     ns: int = param(11, "-", low=2, high=401)
