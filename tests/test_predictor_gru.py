@@ -111,20 +111,33 @@ def test_tiny_training_run_is_seeded_and_learns(tmp_path):
     assert min(rep.val_rmse_mps) < 1.5 * rep.val_rmse_mps[0] + 1e-9
 
 
-def test_shipped_windows_include_default_and_are_small():
-    have = shipped_windows()
+def test_inputs_outside_training_range_are_clipped():
+    p = _tiny()
+    h = np.column_stack([np.full(10, 90.0), np.full(10, 20.0), np.full(10, 500.0)])
+    out = p.predict(h)
+    assert np.all(np.isfinite(out))
+    h2 = h.copy()
+    h2[:, 0] = 30.0  # the top of the scaled speed range: same network input after clipping
+    # the forecast is the network's change anchored at the true last speed
+    np.testing.assert_allclose(out - 90.0, p.predict(h2) - 30.0, atol=1e-5)
+
+
+@pytest.mark.parametrize("variant", ["", "human"])
+def test_shipped_windows_include_default_and_are_small(variant):
+    have = shipped_windows(variant)
     assert (5.0, 5.0) in have and (5.0, 10.0) in have
     for th, tp in have:
-        path = default_weights_path(th, tp)
+        path = default_weights_path(th, tp, variant)
         assert path.stat().st_size < 5e6
         meta = json.loads(path.with_suffix(".json").read_text())
         assert {"command", "data", "train_config", "test"} <= set(meta["meta"])
         assert meta["scaler"]["feature_max"][2] == 500.0
+        assert len(meta["meta"]["data"]["paths"]) == (1 if variant == "human" else 2)
 
 
-@pytest.mark.parametrize("th,tp", [(5.0, 5.0), (5.0, 10.0)])
-def test_shipped_weights_beat_cv_on_held_out_vehicles(shared_data, th, tp):
-    gru = load_default_gru(th, tp)
+@pytest.mark.parametrize("th,tp,variant", [(5.0, 5.0, ""), (5.0, 10.0, ""), (5.0, 5.0, "human")])
+def test_shipped_weights_beat_cv_on_held_out_vehicles(shared_data, th, tp, variant):
+    gru = load_default_gru(th, tp, variant=variant)
     cfg = gru.meta["train_config"]
     tracks = load_tracks(shared_data / NGSIM_SUBDIR)
     _, test = split_by_vehicle(tracks, cfg["test_fraction"], cfg["seed"])
