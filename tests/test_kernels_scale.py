@@ -22,9 +22,10 @@ def test_one_axis_at_a_time_settings():
 
 
 def test_scale_cli_json_csv_plot(tmp_path):
-    out_csv, out_png = tmp_path / "s.csv", tmp_path / "s.png"
+    out_csv, out_png, out_rrd = tmp_path / "s.csv", tmp_path / "s.png", tmp_path / "s.rrd"
     res = CliRunner().invoke(cli, ["scale", "--dv", "1,0.5", "--ns", "5", "--dt", "1", "--repeats", "1",
-                                   "--json", "--csv", str(out_csv), "--plot", str(out_png)])
+                                   "--json", "--csv", str(out_csv), "--plot", str(out_png),
+                                   "--record", str(out_rrd)])
     assert res.exit_code == 0, res.output
     rows = json.loads(res.stdout)["rows"]  # stdout is pure JSON (Taichi's banner goes to stderr)
     assert [r["dv_mps"] for r in rows] == [1.0, 0.5]
@@ -37,6 +38,7 @@ def test_scale_cli_json_csv_plot(tmp_path):
     with open(out_csv) as f:
         assert len(list(csv.DictReader(f))) == 2
     assert out_png.stat().st_size > 10_000
+    assert out_rrd.read_bytes()[:4] == b"RRF2"
 
 
 @pytest.mark.parametrize("args, message", [
