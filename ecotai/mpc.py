@@ -192,7 +192,8 @@ class ShortTermMpc:
               & (accel >= -fs.decel_max_mps2 - 1e-9) & ~((v0a < 1e-6) & (v1 == 0)))
         ok &= np.isfinite(fuel) & np.isfinite(dsoc)
         gm = self.settings.gamma
-        cost = np.where(ok, gm * np.asarray(fuel) + (1 - gm) * np.asarray(dt), np.inf)[0]
+        smooth = self.settings.accel_weight * accel**2 * np.where(np.isfinite(dt), dt, 0.0)
+        cost = np.where(ok, gm * np.asarray(fuel) + (1 - gm) * np.asarray(dt) + smooth, np.inf)[0]
         dsoc = np.where(ok, dsoc, 0.0)[0]
         dt_kin = 2 * key[0] / np.maximum(v0a[0, 0, 0] + v, 1e-12)
         dt_kin = np.where((v0a[0, 0, 0] < 1e-6) & (v == 0), np.inf, dt_kin)

@@ -70,6 +70,9 @@ class ProblemSettings:
     """Comfort acceleration bound [m/s^2]."""
     decel_max_mps2: float = param(2.0, "m/s^2", low=0.1, high=8.0)
     """Comfort deceleration bound (positive number) [m/s^2]."""
+    accel_weight: float = param(0.05, "1/(m/s^2)^2/s", low=0.0, high=10.0)
+    """Smoothness term added to the stage cost: accel_weight·a²·dt; breaks near-ties between
+    neighbouring grid speeds so that successive plans do not flip [cost/((m/s²)² s)]."""
     speed_margin_mps: float = param(0.0, "m/s", low=0.0, high=5.0)
     """Planned speeds stay this far below the speed limit [m/s]."""
     stop_setback_m: float = param(2.0, "m", low=0.0, high=10.0)
@@ -278,7 +281,8 @@ def stage_tables(model: StageModel, grids: Grids, settings: ProblemSettings,
     dsoc = np.asarray(dsoc, float)
     ok = ok & np.asarray(feas, bool) & np.isfinite(fuel) & np.isfinite(dt) & np.isfinite(dsoc)
     g = settings.gamma
-    cost = np.where(ok, g * fuel + (1 - g) * dt, np.inf)
+    smooth = settings.accel_weight * accel**2 * np.where(np.isfinite(dt), dt, 0.0)
+    cost = np.where(ok, g * fuel + (1 - g) * dt + smooth, np.inf)
     dsoc = np.where(ok, dsoc, 0.0)
     # travel time does not depend on the BSG level: take it from the first level
     dt_kin = 2 * dd[..., 0] / np.maximum(v0[..., 0] + v1[..., 0], 1e-12)

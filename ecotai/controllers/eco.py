@@ -157,6 +157,7 @@ class EcoController:
         self.in_fallback = False
         self.last_call_t = -math.inf
         self.call_dt = st.mpc.control_period_s
+        self.last_target: float | None = None
 
     def _make_predictor(self, scenario, departure_index: int):
         from ecotai.predictor.base import make_predictor
@@ -328,7 +329,15 @@ class EcoController:
             if d < st.stop_approach_m:
                 b = st.problem.decel_max_mps2
                 target = min(target, max(0.0, math.sqrt(2 * b * max(d, 0.0)) - b * hold))
-        return Command(target_speed_mps=float(max(target, 0.0)), bsg_torque_nm=bsg, fallback=fb,
+        if not fb:
+            # rate-limit the target between calls (a re-plan must not step the driver's feed-forward)
+            prev = self.last_target if self.last_target is not None else obs.speed_mps
+            up = st.problem.accel_max_mps2 * st.mpc.first_stage_slack * hold
+            down = st.problem.decel_max_mps2 * 2.0 * hold
+            target = min(max(target, prev - down), max(prev, obs.speed_mps) + up)
+        target = float(max(target, 0.0))
+        self.last_target = target
+        return Command(target_speed_mps=target, bsg_torque_nm=bsg, fallback=fb,
                        solve_ms=solve_ms, plan=plan_dict)
 
     def _plan_dict(self, p: MpcPlan) -> dict:
