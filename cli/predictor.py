@@ -41,7 +41,8 @@ def _progress_bar(total: int, desc: str):
     return bar, update
 
 
-def _train_one(tracks, dirs, th, tp, epochs, hidden, stride, seed, device, threads, command, windows_per_epoch):
+def _train_one(tracks, dirs, th, tp, epochs, hidden, stride, seed, device, threads, command, windows_per_epoch,
+               checkpoint=None, resume=False):
     from ecotai.predictor.data import split_by_vehicle
     from ecotai.predictor.evaluate import evaluate_tracks
     from ecotai.predictor.train import TrainConfig, train_gru
@@ -51,7 +52,7 @@ def _train_one(tracks, dirs, th, tp, epochs, hidden, stride, seed, device, threa
     bar, update = _progress_bar(epochs, f"GRU-ED [{th:g},{tp:g}]")
     try:
         pred, rep = train_gru(tracks, cfg, meta={"command": command, "data": _describe_data(dirs, tracks)},
-                              progress=update)
+                              progress=update, checkpoint=checkpoint, resume=resume)
     finally:
         bar.close()
     _, test = split_by_vehicle(tracks, cfg.test_fraction, cfg.seed)
@@ -88,14 +89,19 @@ def predictor() -> None:
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of split, weights and batches.")
 @click.option("--device", default="cpu", show_default=True, help="Torch device: cpu or cuda.")
 @click.option("--threads", type=int, default=1, show_default=True, help="Torch CPU threads (1 is fastest on a shared machine).")
+@click.option("--checkpoint", type=click.Path(dir_okay=False), default=None,
+              help="Write the resumable training state here after every epoch.")
+@click.option("--resume", is_flag=True, help="Continue from --checkpoint (same settings; --epochs may grow).")
 @click.option("--json", "as_json", is_flag=True, help="Print the training report as JSON.")
-def train(th, tp, data, out, epochs, hidden, stride, windows_per_epoch, seed, device, threads, as_json) -> None:
+def train(th, tp, data, out, epochs, hidden, stride, windows_per_epoch, seed, device, threads, checkpoint, resume,
+          as_json) -> None:
     """Train GRU-ED; 30 % of the vehicles are held out and scored after training.
 
     \b
     Example:
       nice ecotai predictor train --th 5 --tp 5 --out predictor/weights/gru_th5_tp5.pt
       ecotai predictor train --th 5 --tp 10 --data ../shared/data/ngsim_i80/pairs --data sumo_pairs/
+      ecotai predictor train --epochs 80 --checkpoint run.ckpt --resume   # continue a run
     """
     from ecotai.predictor.data import load_tracks
 
@@ -106,8 +112,10 @@ def train(th, tp, data, out, epochs, hidden, stride, windows_per_epoch, seed, de
         [f"--th {th:g} --tp {tp:g}"] + [f"--data {shlex.quote(str(d))}" for d in data]
         + [f"--epochs {epochs} --hidden {hidden} --stride {stride:g} --windows-per-epoch {windows_per_epoch} "
            f"--seed {seed}"])
+    if resume and not checkpoint:
+        raise click.UsageError("--resume needs --checkpoint PATH")
     pred, rep, res = _train_one(tracks, dirs, th, tp, epochs, hidden, stride, seed, device, threads, command,
-                                windows_per_epoch)
+                                windows_per_epoch, checkpoint, resume)
     pred.save(out)
     summary = {"weights": str(out), "best_epoch": rep.best_epoch, "epochs_run": len(rep.val_rmse_mps),
                "val_rmse_mps": min(rep.val_rmse_mps), "train_seconds": round(rep.seconds, 1),

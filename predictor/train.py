@@ -15,6 +15,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -124,9 +125,47 @@ def _tensors(scaler: MinMaxScaler, w, device) -> tuple[torch.Tensor, torch.Tenso
     return x, y
 
 
+#: Format tag of a training checkpoint (resumable state, not a predictor).
+CHECKPOINT_FORMAT = "ecotai-gru-ed-train/1"
+
+
+def _save_checkpoint(path: Path, cfg: TrainConfig, epoch: int, model, opt, sched, rng, best: float,
+                     best_state, stale: int, rep: TrainReport) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    torch.save({"format": CHECKPOINT_FORMAT, "config": asdict(cfg), "epoch": epoch,
+                "model": model.state_dict(), "opt": opt.state_dict(), "sched": sched.state_dict(),
+                "rng": rng.bit_generator.state, "torch_rng": torch.get_rng_state(), "best": best,
+                "best_state": best_state, "stale": stale, "best_epoch": rep.best_epoch,
+                "train_rmse": list(rep.train_rmse_mps), "val_rmse": list(rep.val_rmse_mps)}, tmp)
+    tmp.replace(path)
+
+
+def _load_checkpoint(path: Path, cfg: TrainConfig) -> dict:
+    try:
+        ck = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:
+        raise EcotaiError(f"{path}: not a readable training checkpoint ({type(exc).__name__})") from None
+    if not isinstance(ck, dict) or ck.get("format") != CHECKPOINT_FORMAT:
+        raise EcotaiError(f"{path}: not a GRU-ED training checkpoint")
+    old = {k: v for k, v in ck["config"].items() if k != "epochs"}
+    new = {k: v for k, v in asdict(cfg).items() if k != "epochs"}
+    diff = sorted(k for k in new if old.get(k) != new[k])
+    if diff:
+        raise EcotaiError(f"{path}: checkpoint was made with other settings ({', '.join(diff)}); "
+                          "only --epochs may change on --resume")
+    return ck
+
+
 def train_gru(tracks: list[Track], cfg: TrainConfig, meta: dict | None = None,
-              progress: Callable[[dict], None] | None = None) -> tuple[GRUPredictor, TrainReport]:
-    """Train GRU-ED on ``tracks`` (the test share is held out); returns the best predictor and a report."""
+              progress: Callable[[dict], None] | None = None, checkpoint: str | Path | None = None,
+              resume: bool = False) -> tuple[GRUPredictor, TrainReport]:
+    """Train GRU-ED on ``tracks`` (the test share is held out); returns the best predictor and a report.
+
+    With ``checkpoint`` the full training state (weights, optimiser, scheduler,
+    random generators, early-stopping state) is written there after every
+    epoch; ``resume=True`` continues from it (same settings; ``epochs`` may
+    grow) and gives the same result as an uninterrupted run.
+    """
     t0 = time.perf_counter()
     if cfg.device.startswith("cuda") and not torch.cuda.is_available():
         raise EcotaiError("train: device cuda requested but no CUDA GPU is available")
@@ -152,8 +191,22 @@ def train_gru(tracks: list[Track], cfg: TrainConfig, meta: dict | None = None,
     sched = torch.optim.lr_scheduler.ReduceLROnPlateau(opt, factor=0.5, patience=2)
     rep = TrainReport(n_train_windows=len(w_train), n_val_windows=len(w_val), n_train_tracks=len(train_tr),
                       n_val_tracks=len(val_tr), n_test_tracks=len(test))
-    best, best_state, stale = float("inf"), None, 0
-    for epoch in range(1, cfg.epochs + 1):
+    best, best_state, stale, first = float("inf"), None, 0, 1
+    ck_path = Path(checkpoint) if checkpoint is not None else None
+    if resume:
+        if ck_path is None or not ck_path.is_file():
+            raise EcotaiError(f"--resume: no training checkpoint at {ck_path}")
+        ck = _load_checkpoint(ck_path, cfg)
+        model.load_state_dict(ck["model"])
+        opt.load_state_dict(ck["opt"])
+        sched.load_state_dict(ck["sched"])
+        rng.bit_generator.state = ck["rng"]
+        torch.set_rng_state(ck["torch_rng"])
+        best, best_state, stale, first = float(ck["best"]), ck["best_state"], int(ck["stale"]), int(ck["epoch"]) + 1
+        rep.best_epoch, rep.train_rmse_mps, rep.val_rmse_mps = int(ck["best_epoch"]), ck["train_rmse"], ck["val_rmse"]
+        if stale >= cfg.patience:
+            first = cfg.epochs + 1  # it had stopped early: nothing left to do
+    for epoch in range(first, cfg.epochs + 1):
         model.train()
         idx = rng.permutation(len(w_train))[: cfg.windows_per_epoch]
         se, cnt = 0.0, 0
@@ -176,6 +229,8 @@ def train_gru(tracks: list[Track], cfg: TrainConfig, meta: dict | None = None,
             best, best_state, stale, rep.best_epoch = va_rmse, copy.deepcopy(model.state_dict()), 0, epoch
         else:
             stale += 1
+        if ck_path is not None:
+            _save_checkpoint(ck_path, cfg, epoch, model, opt, sched, rng, best, best_state, stale, rep)
         if progress is not None:
             progress({"epoch": epoch, "epochs": cfg.epochs, "train_rmse_mps": tr_rmse, "val_rmse_mps": va_rmse,
                       "best_val_rmse_mps": best})

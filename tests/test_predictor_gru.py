@@ -122,6 +122,26 @@ def test_inputs_outside_training_range_are_clipped():
     np.testing.assert_allclose(out - 90.0, p.predict(h2) - 30.0, atol=1e-5)
 
 
+def test_checkpoint_resume_matches_uninterrupted_run(tmp_path):
+    for i in range(8):
+        write_pair(tmp_path / f"syn_f{2 * i}_l{2 * i + 1}.csv", n=200, seed=i)
+    tracks = load_tracks(tmp_path)
+    kw = dict(th_s=1, tp_s=1, hidden=8, patience=10, stride_s=1.0, seed=1, lr=1e-2)
+    ck = tmp_path / "run.ckpt"
+    straight, rep3 = train_gru(tracks, TrainConfig(epochs=3, **kw))
+    train_gru(tracks, TrainConfig(epochs=2, **kw), checkpoint=ck)
+    resumed, rep = train_gru(tracks, TrainConfig(epochs=3, **kw), checkpoint=ck, resume=True)
+    assert len(rep.val_rmse_mps) == 3
+    np.testing.assert_allclose(rep.val_rmse_mps, rep3.val_rmse_mps, rtol=1e-6)
+    h = tracks[0].features()[:10]
+    np.testing.assert_allclose(resumed.predict(h), straight.predict(h), atol=1e-6)
+    with pytest.raises(EcotaiError, match="other settings"):
+        train_gru(tracks, TrainConfig(epochs=3, **{**kw, "hidden": 16}), checkpoint=ck, resume=True)
+    ck.write_bytes(b"junk")
+    with pytest.raises(EcotaiError, match="not a readable training checkpoint"):
+        train_gru(tracks, TrainConfig(epochs=3, **kw), checkpoint=ck, resume=True)
+
+
 @pytest.mark.parametrize("variant", ["", "human"])
 def test_shipped_windows_include_default_and_are_small(variant):
     have = shipped_windows(variant)
