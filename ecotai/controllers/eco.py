@@ -64,6 +64,9 @@ class EcoSettings:
     """Within this distance of an unserved stop line the speed is capped by a stopping profile [m]."""
     command_bsg: bool = param(True)
     """Send the plan's BSG torque to the plant (False: the baseline ECM splits the torque) [-]."""
+    stop_dwell_s: float = param(3.0, "s", low=0.0, high=30.0)
+    """Standing time at a stop sign before moving on (the ego sees no cross traffic; a human
+    would look left and right) [s]."""
     stop_target_m: float = param(1.5, "m", low=0.0, high=5.0)
     """The stopping profile ends this far before a stop sign's line [m]."""
 
@@ -158,6 +161,7 @@ class EcoController:
         self.last_call_t = -math.inf
         self.call_dt = st.mpc.control_period_s
         self.last_target: float | None = None
+        self.hold_until = -math.inf
 
     def _make_predictor(self, scenario, departure_index: int):
         from ecotai.predictor.base import make_predictor
@@ -249,10 +253,11 @@ class EcoController:
 
     # ---------------------------------------------------------------- control
     def _pending_stop(self, obs) -> float | None:
-        x = obs.next_stop_sign_m
-        if x is None or any(abs(x - s) < 0.5 for s in self.served):
-            return None
-        return float(x)
+        """The next stop line ahead not yet served (from the route: the observation reports the
+        one after as soon as the ego has stopped, before the ego has crossed it)."""
+        ahead = [x for x in self.route.stop_signs_m
+                 if x > obs.position_m - 0.5 and not any(abs(x - s) < 0.5 for s in self.served)]
+        return min(ahead) if ahead else None
 
     def _served_boundaries(self) -> tuple[int, ...]:
         rg = self.lt.route_grid
@@ -282,6 +287,7 @@ class EcoController:
             self.served.add(pend)
             pend = None
             self.last_solve_t = -math.inf  # re-plan now that the stop is served
+            self.hold_until = obs.time_s + st.stop_dwell_s
         # stop signs already behind the ego are served by definition
         for s in self.route.stop_signs_m:
             if s < obs.position_m - 1.0:
@@ -329,6 +335,8 @@ class EcoController:
             if d < st.stop_approach_m:
                 b = st.problem.decel_max_mps2
                 target = min(target, max(0.0, math.sqrt(2 * b * max(d, 0.0)) - b * hold))
+        if obs.time_s < self.hold_until - 1e-9 and not fb:
+            target, bsg = 0.0, None  # dwell at the stop sign
         if not fb:
             # rate-limit the target between calls (a re-plan must not step the driver's feed-forward)
             prev = self.last_target if self.last_target is not None else obs.speed_mps
