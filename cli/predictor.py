@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import shlex
+import sys
 from pathlib import Path
 
 import click
@@ -32,7 +33,7 @@ def _describe_data(dirs: list[Path], tracks) -> dict:
 def _progress_bar(total: int, desc: str):
     from tqdm import tqdm
 
-    bar = tqdm(total=total, desc=desc, unit="epoch", file=click.get_text_stream("stderr"), leave=False)
+    bar = tqdm(total=total, desc=desc, unit="epoch", file=sys.stderr, leave=False)
 
     def update(ev: dict) -> None:
         bar.update(1)
@@ -294,7 +295,7 @@ def generate_data(out_dir, hours, networks, seed, as_json) -> None:
 
     from ecotai.sim.datagen import DatagenConfig, generate_pairs
 
-    bar = tqdm(total=round(hours * 3600), desc="SUMO pairs", unit="s", file=click.get_text_stream("stderr"), leave=False)
+    bar = tqdm(total=round(hours * 3600), desc="SUMO pairs", unit="s", file=sys.stderr, leave=False)
 
     def update(n_s: float) -> None:
         bar.update(round(n_s))
