@@ -64,7 +64,7 @@ class EcoSettings:
     """Within this distance of an unserved stop line the speed is capped by a stopping profile [m]."""
     command_bsg: bool = param(True)
     """Send the plan's BSG torque to the plant (False: the baseline ECM splits the torque) [-]."""
-    stop_dwell_s: float = param(3.0, "s", low=0.0, high=30.0)
+    stop_dwell_s: float = param(5.0, "s", low=0.0, high=30.0)
     """Standing time at a stop sign before moving on (the ego sees no cross traffic; a human
     would look left and right) [s]."""
     stop_target_m: float = param(1.5, "m", low=0.0, high=5.0)
