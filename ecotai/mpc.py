@@ -318,6 +318,8 @@ class ShortTermMpc:
             if kb is None:
                 continue
             loc = np.nonzero(glob == kb)[0]
+            if len(loc) == 0 and rg.boundary_position_m[kb] <= bpos[0] < sig.position_m:
+                loc = np.array([0])  # crept past the set-back boundary: the line is still ahead
             if len(loc) == 0 or loc[0] >= N:
                 continue
             ws = []
