@@ -48,7 +48,11 @@ class RunLog:
             "length_m": scenario.length_m, "network": rm.cache_key,
             "stop_signs": [{"id": s.id, "position_m": s.position_m} for s in scenario.stop_signs],
         }
-        self.logger.start(settings, signals=scenario.signals)
+        # d_safe in the recording follows the controller's own safe-gap rule when it has one
+        gap_rule = getattr(getattr(controller, "settings", None), "gap", None)
+        if gap_rule is not None and not hasattr(gap_rule, "safe_gap_m"):
+            gap_rule = None
+        self.logger.start(settings, signals=scenario.signals, safe_gap=gap_rule)
 
     def control_step(self, t_s: float, step: int, plant, obs, command, scenario, rm) -> None:
         if self.logger is None:
