@@ -22,8 +22,9 @@ solve well inside the 1 s control period):
 - v grid 0.5 m/s from 0 to the top speed limit (42 points), SoC 11 points,
   5 BSG levels, 27 velocity offsets: 25 × 42 × 11 × 101 ≈ 1.2 M states and
   135 controls each per solve (most cut by the comfort bounds).
-  Measured: ~120 ms median on an idle core, 0.3–0.6 s with the machine
-  shared by several jobs — see ``ecotai simulate --json`` (mpc_solve_ms_median,
+  Measured on route19 (``ecotai compare``, two trips in parallel): median
+  97–105 ms, p95 123–168 ms per trip; 0.3–0.65 s median when five other jobs
+  loaded the machine — see ``ecotai simulate --json`` (mpc_solve_ms_median,
   mpc_solve_ms_p95) and the README.
 """
 
@@ -40,7 +41,7 @@ from ecotai.errors import EcotaiError
 from ecotai.kernels.problems import POLICY_WAIT, ShortTermProblem
 from ecotai.longterm import LongTermPlan
 from ecotai.mpc_rollout import rollout
-from ecotai.problem import ProblemSettings, StageModel, StandstillModel, bsg_torques, stage_tables
+from ecotai.problem import ProblemSettings, StageModel, StandstillModel, bsg_torques
 from ecotai.safety import GapParams
 
 
@@ -425,4 +426,4 @@ def now_ms() -> float:
 
 
 __all__ = ["MpcSettings", "ShortTermMpc", "SignalInfo", "LeadForecast", "MpcPlan", "POLICY_WAIT",
-           "stage_tables"]
+           "rollout"]
