@@ -79,9 +79,11 @@ def _print_summary(s: dict) -> None:
 @click.option("--no-record", is_flag=True, help="Do not write a recording even where one is the default.")
 @click.option("--wall-limit", type=click.FloatRange(min=1.0), default=900.0, show_default=True,
               help="Stop a trip after this many wall-clock seconds.")
+@click.option("--log-dp", is_flag=True,
+              help="Also record the MPC's cost-to-go slice (boundary x velocity), decimated.")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary (a list for several departures) as JSON.")
 def simulate(scenario_name: str, controller: str, predictor: str | None, departure: str, record: Path | None,
-             no_record: bool, wall_limit: float, as_json: bool) -> None:
+             no_record: bool, wall_limit: float, log_dp: bool, as_json: bool) -> None:
     """Drive the ego behind the human-driven lead car through a SUMO scenario.
 
     Prints fuel, travel time, SoC and the safety monitors (collisions, red-light
@@ -100,6 +102,7 @@ def simulate(scenario_name: str, controller: str, predictor: str | None, departu
       ecotai simulate --controller glosa --departure 2 --json
       ecotai simulate --controller baseline --departure 0-4 --json
       ecotai simulate --controller baseline --record recordings/base0.rrd
+      ecotai simulate --predictor cv --log-dp --record recordings/eco-cv-dp.rrd
     """
     from ecotai.errors import ConfigError
     from ecotai.scenario import load_scenario
@@ -112,13 +115,13 @@ def simulate(scenario_name: str, controller: str, predictor: str | None, departu
         raise ConfigError("--record", "path", "one recording per run", "use one --departure with --record")
     options = {} if predictor is None else {"predictor": predictor}
     with _stdout_to_stderr(as_json):
-        out = _run_all(scen, controller, options, deps, record, no_record, wall_limit, as_json)
+        out = _run_all(scen, controller, options, deps, record, no_record, wall_limit, as_json, log_dp)
     if as_json:
         echo_json(out[0] if len(out) == 1 else out)
 
 
 def _run_all(scen, controller: str, options: dict, deps: list[int], record: Path | None, no_record: bool,
-             wall_limit: float, as_json: bool) -> list[dict]:
+             wall_limit: float, as_json: bool, log_dp: bool = False) -> list[dict]:
     """Run every departure; print each summary unless --json."""
     from ecotai.compare import run_controller
     from ecotai.controllers import make_controller
@@ -133,7 +136,13 @@ def _run_all(scen, controller: str, options: dict, deps: list[int], record: Path
             path = default_record_path(scen.name, ctrl.name, getattr(ctrl, "predictor", None), d)
         if no_record:
             path = None
-        summary = run_controller(scen, ctrl, d, recorder=path, progress=True, wall_limit_s=wall_limit,
+        recorder = path
+        if path is not None and log_dp:
+            from ecotai.record import SimLogger
+
+            path.parent.mkdir(parents=True, exist_ok=True)
+            recorder = SimLogger(path, log_dp=True)
+        summary = run_controller(scen, ctrl, d, recorder=recorder, progress=True, wall_limit_s=wall_limit,
                                  network=rm)
         if path is not None:
             summary["recording"] = str(path)

@@ -124,6 +124,9 @@ class MpcPlan:
     waits: int = 0
     lead_time_s: np.ndarray | None = None
     lead_position_m: np.ndarray | None = None
+    cost_to_go: np.ndarray | None = None
+    """Cost-to-go slice J[boundary, velocity] at the start SoC and horizon time 0 (NaN where
+    infeasible), for ``ecotai simulate --log-dp``."""
 
     def speed_at(self, t_abs_s: float) -> float:
         """Planned speed at absolute time t (linear in time within a stage: constant accel)."""
@@ -390,6 +393,9 @@ class ShortTermMpc:
         J, _ = self.solve_problem(prob)
         t2 = time.perf_counter()
         out = rollout(prob, J, meta["i0"], meta["soc0"], 0.0, meta["stage_bsg_nm"])
+        s_idx = int(np.argmin(np.abs(prob.soc_grid - meta["soc0"])))
+        ctg = np.array(J[:, :, s_idx, 0], dtype=np.float32)
+        ctg[~np.isfinite(ctg)] = np.nan
         n = len(out["speed_mps"])
         pos = prob.boundary_position_m[:n]
         tt = out["time_s"] + meta["t0_abs"]
@@ -405,7 +411,7 @@ class ShortTermMpc:
                        speed_mps=out["speed_mps"], soc=out["soc"], bsg_torque_nm=out["bsg_nm"],
                        solve_ms=(t2 - t1) * 1e3, build_ms=(t1 - t0) * 1e3, cost=out["cost"],
                        waits=out["waits"], lead_time_s=meta["lead_time_s"],
-                       lead_position_m=meta["lead_position_m"])
+                       lead_position_m=meta["lead_position_m"], cost_to_go=ctg)
 
 
 def _boundary_of(rg, x_m: float) -> int | None:

@@ -81,3 +81,39 @@ def test_eco_trip_in_sumo_is_safe():
     assert s["mpc_solves"] >= 0.8 * s["travel_time_s"]  # re-solved every control period
     assert s["control_period_s"] == 1.0 and s["mpc_solve_ms_median"] is not None
     assert 0 <= s["fallbacks"] <= s["mpc_solves"]
+
+
+@pytest.mark.sumo
+def test_log_dp_records_the_cost_to_go_slice(tmp_path):
+    """A real eco trip logged with log_dp: the MPC's J slice (boundary x velocity) is in the file."""
+    import numpy as np
+    from rerun.chunk import RrdReader
+    from test_eco_controller import FAST
+
+    from ecotai.controllers.eco import EcoController
+    from ecotai.record import SimLogger
+    from ecotai.scenario import load_scenario
+
+    ctrl = EcoController(predictor="cv", settings=FAST)
+    sc = load_scenario(MINI)
+    seen = []
+    orig = ctrl.command
+
+    def spy(obs):
+        cmd = orig(obs)
+        if cmd.plan is not None and "cost_to_go" in cmd.plan:
+            seen.append(np.asarray(cmd.plan["cost_to_go"]))
+        return cmd
+
+    ctrl.command = spy
+    path = tmp_path / "dp.rrd"
+    s = C.run_controller(sc, ctrl, 0, recorder=SimLogger(path, log_dp=True))
+    assert s["status"] == "arrived"
+    assert seen, "the eco plan carries no cost-to-go"
+    j = seen[len(seen) // 2]
+    assert j.ndim == 2 and j.shape[0] == FAST.mpc.horizon_stages + 1
+    assert np.isfinite(j).any() and np.nanmin(j) >= 0.0
+    reader = RrdReader(path)
+    store = reader.recordings()[0]
+    entities = {c.entity_path.lstrip("/") for c in reader.stream(store=store).to_chunks()}
+    assert "dp/cost_to_go" in entities

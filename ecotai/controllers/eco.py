@@ -353,6 +353,8 @@ class EcoController:
         if p.lead_time_s is not None:
             d["lead_time_s"] = p.lead_time_s
             d["lead_position_m"] = p.lead_position_m
+        if p.cost_to_go is not None:
+            d["cost_to_go"] = p.cost_to_go
         return d
 
     # ---------------------------------------------------------------- results
