@@ -3,30 +3,16 @@
 from __future__ import annotations
 
 import json
-import math
 from typing import Any
 
 import click
-import numpy as np
 
-
-def _jsonable(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _jsonable(obj.tolist())
-    if isinstance(obj, np.generic):
-        return _jsonable(obj.item())
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
+from ecotai.record.jsonable import to_jsonable
 
 
 def echo_json(obj: Any) -> None:
     """Print ``obj`` as indented JSON (NumPy values converted, NaN/inf as null)."""
-    click.echo(json.dumps(_jsonable(obj), indent=2))
+    click.echo(json.dumps(to_jsonable(obj), indent=2))
 
 
 def parse_int_range(text: str, name: str) -> list[int]:

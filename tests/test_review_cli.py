@@ -11,10 +11,10 @@ from types import SimpleNamespace as NS
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from ecotai.cli.common import _jsonable
 from ecotai.cli.main import cli
 
 from ecotai.record import Recorder, SimLogger
+from ecotai.record.jsonable import to_jsonable
 
 SUMMARY = {
     "scenario": "route19", "controller": "mpc", "predictor": "gru", "departure": 3,
@@ -54,7 +54,7 @@ def test_json_equals_the_printed_summary(tmp_path):
     assert res.exit_code == 0, res.output
     # what `ecotai simulate --json --record PATH` prints (echo_json of the summary + recording)
     printed = {**SUMMARY, "recording": str(path)}
-    assert json.loads(res.stdout) == json.loads(json.dumps(_jsonable(printed)))
+    assert json.loads(res.stdout) == json.loads(json.dumps(to_jsonable(printed)))
     assert list(json.loads(res.stdout)) == list(printed)
 
 

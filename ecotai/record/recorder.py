@@ -34,6 +34,7 @@ import numpy as np
 import rerun as rr
 
 from ecotai.errors import EcotaiError
+from ecotai.record.jsonable import to_jsonable
 
 #: Allowed levels of :meth:`Recorder.event` (Rerun's TextLog levels).
 LEVELS = ("DEBUG", "INFO", "WARN", "ERROR")
@@ -65,27 +66,6 @@ def unit_from_name(name: str) -> str:
         if leaf.endswith(suffix):
             return unit
     return "-"
-
-
-def to_jsonable(obj: Any) -> Any:
-    """Plain JSON types from NumPy values, tuples and dataclass-like dicts; NaN/inf -> None.
-
-    The same conversion as ``ecotai simulate --json`` (``ecotai.cli.common.echo_json``),
-    so a summary read back from a recording equals the printed one.
-    """
-    if isinstance(obj, Mapping):
-        return {str(k): to_jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [to_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return to_jsonable(obj.tolist())
-    if isinstance(obj, np.generic):
-        return to_jsonable(obj.item())
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    if isinstance(obj, Path):
-        return str(obj)
-    return obj
 
 
 def _rgba(color: Sequence[int] | None) -> list[int] | None:
