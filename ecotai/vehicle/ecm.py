@@ -54,13 +54,7 @@ def _max_torque_for_power(params: VehicleParams, n_e, p_limit_w, sign: float, t_
 
 def _torque_for_zero_battery_power(params: VehicleParams, n_e) -> np.ndarray:
     """Smallest generating crank torque (>= 0) at which the BSG covers the aux load [N m] (inf if none)."""
-    b = params.bsg
-    w = np.asarray(n_e, dtype=float) * b.belt_ratio * RPM_TO_RADPS
-    l0 = b.iron_loss_w_per_radps * w + b.windage_loss_w_per_radps2 * w ** 2 + b.inverter_loss_w
-    kc = max(b.copper_loss_w_per_nm2, 1e-12)
-    disc = w * w - 4.0 * kc * (l0 + aux_battery_power_w(params))
-    ts = np.where(disc >= 0, (-w + np.sqrt(np.maximum(disc, 0.0))) / (2.0 * kc), -np.inf)
-    return -ts * b.belt_ratio / b.belt_efficiency
+    return _max_torque_for_power(params, n_e, 0.0, -1.0, np.inf)
 
 
 def clip_bsg_torque(params: VehicleParams, d: Demand, soc, torque_nm) -> np.ndarray:
