@@ -30,6 +30,7 @@ solve well inside the 1 s control period):
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -37,7 +38,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from ecotai.config import param
-from ecotai.errors import EcotaiError
 from ecotai.kernels.problems import POLICY_WAIT, ShortTermProblem
 from ecotai.longterm import LongTermPlan
 from ecotai.mpc_rollout import rollout
@@ -161,10 +161,9 @@ class ShortTermMpc:
         self.wait_dsoc = dsoc_w
         self._first_cache: dict = {}
         self.nu = len(g.bsg_levels_nm)
-        first_settings = dict(settings.__dict__)
-        first_settings["accel_max_mps2"] = settings.accel_max_mps2 * mpc.first_stage_slack
-        first_settings["decel_max_mps2"] = settings.decel_max_mps2 * mpc.first_stage_slack
-        self._first_settings = ProblemSettings(**first_settings)
+        self._first_settings = dataclasses.replace(
+            settings, accel_max_mps2=settings.accel_max_mps2 * mpc.first_stage_slack,
+            decel_max_mps2=settings.decel_max_mps2 * mpc.first_stage_slack)
         gm, wb = settings.gamma, mpc.blocked_time_weight
         t = plan.tables
         self._cost_blocked = np.where(np.isfinite(t.stage_cost),
@@ -419,16 +418,6 @@ def _boundary_of(rg, x_m: float) -> int | None:
     pos = rg.boundary_position_m
     k = int(np.argmin(np.abs(pos - x_m)))
     return k if abs(pos[k] - x_m) < 0.5 else None
-
-
-def validate_mpc(settings: MpcSettings) -> None:
-    """Cross-checks of the MPC settings."""
-    if settings.horizon_time_s < 4 * settings.dt_grid_s:
-        raise EcotaiError("mpc.horizon_time_s must span at least 4 time steps")
-
-
-def now_ms() -> float:
-    return time.perf_counter() * 1e3
 
 
 __all__ = ["MpcSettings", "ShortTermMpc", "SignalInfo", "LeadForecast", "MpcPlan", "POLICY_WAIT",
