@@ -190,8 +190,7 @@ class EcoController:
         lt = _LT_CACHE.get(key)
         if lt is None:
             lt = plan_longterm(self.route, model, st.problem, soc0, vehicle_soc_bounds(veh),
-                               vehicle_bsg_limits_nm(veh), backend=st.mpc.backend
-                               if st.mpc.backend != "numpy" else "numpy", solver=self._lt_solver())
+                               vehicle_bsg_limits_nm(veh), backend=st.mpc.backend, solver=self._lt_solver())
             _LT_CACHE.clear()
             _LT_CACHE[key] = lt
         self.lt = lt
