@@ -29,14 +29,14 @@ from pathlib import Path
 from typing import Any
 
 from ecotai.errors import EcotaiError
+from ecotai.record.lifecycle import RecordingLifecycle, check_level
 
 #: Recorder methods a BackgroundRecorder forwards.
 FORWARDED = ("set_time", "declare_series", "scalars", "event", "static_json", "line_strip",
              "strip_style", "points", "boxes", "tensor", "flush")
-_LEVELS = ("DEBUG", "INFO", "WARN", "ERROR")
 
 
-class BackgroundRecorder:
+class BackgroundRecorder(RecordingLifecycle):
     """``Recorder``'s API, written by a child process (see the module docstring).
 
     Args:
@@ -79,8 +79,7 @@ class BackgroundRecorder:
 
     # -- the Recorder API (queued) ----------------------------------------------
     def _call(self, name: str, *args: Any, **kwargs: Any) -> None:
-        if self._closed:
-            raise RuntimeError(f"recording {self.path} is closed")
+        self._check_open()
         with self._lock:
             self._queue.append((name, args, kwargs))
 
@@ -99,11 +98,7 @@ class BackgroundRecorder:
 
     def event(self, text: str, level: str = "INFO", entity: str = "events") -> None:
         """A text event with a level (DEBUG, INFO, WARN, ERROR)."""
-        lv = level.upper()
-        lv = "WARN" if lv == "WARNING" else lv
-        if lv not in _LEVELS:
-            raise ValueError(f"level {level!r} is not one of {', '.join(_LEVELS)}")
-        self._call("event", str(text), lv, entity)
+        self._call("event", str(text), check_level(level), entity)
 
     def static_json(self, entity: str, obj: Any) -> None:
         """Static JSON at ``entity``; handed to the child at once (settings, summary)."""
@@ -187,22 +182,9 @@ class BackgroundRecorder:
         self._child.stdout.close()
 
     @property
-    def closed(self) -> bool:
-        """True once :meth:`close` ran."""
-        return self._closed
-
-    @property
     def pid(self) -> int:
         """Process id of the writer child."""
         return self._child.pid
-
-    def __enter__(self) -> BackgroundRecorder:
-        return self
-
-    def __exit__(self, exc_type, exc, tb) -> None:
-        if exc is not None and not self._closed:
-            self.event(f"run aborted: {exc_type.__name__}: {exc}", level="ERROR")
-        self.close()
 
     def __repr__(self) -> str:
         state = "closed" if self._closed else "open"

@@ -35,9 +35,9 @@ import rerun as rr
 
 from ecotai.errors import EcotaiError
 from ecotai.record.jsonable import to_jsonable
+from ecotai.record.lifecycle import LEVELS, RecordingLifecycle, check_level
 
-#: Allowed levels of :meth:`Recorder.event` (Rerun's TextLog levels).
-LEVELS = ("DEBUG", "INFO", "WARN", "ERROR")
+__all__ = ["LEVELS", "Recorder", "to_jsonable", "unit_from_name"]
 
 #: Name suffix -> unit, longest suffix first (used when no unit is given).
 _SUFFIX_UNITS: tuple[tuple[str, str], ...] = (
@@ -72,7 +72,7 @@ def _rgba(color: Sequence[int] | None) -> list[int] | None:
     return None if color is None else [int(c) for c in color]
 
 
-class Recorder:
+class Recorder(RecordingLifecycle):
     """An open ``.rrd`` recording (application id ``ecotai`` by default).
 
     Args:
@@ -226,12 +226,7 @@ class Recorder:
     def event(self, text: str, level: str = "INFO", entity: str = "events") -> None:
         """Log a text event (a violation, a fallback, a replan) with a level from :data:`LEVELS`."""
         self._check_open()
-        level = level.upper()
-        if level == "WARNING":
-            level = "WARN"
-        if level not in LEVELS:
-            raise ValueError(f"level {level!r} is not one of {', '.join(LEVELS)}")
-        self._rec.log(entity, rr.TextLog(str(text), level=level))
+        self._rec.log(entity, rr.TextLog(str(text), level=check_level(level)))
 
     def static_json(self, entity: str, obj: Any) -> None:
         """Store ``obj`` (dict/list of plain or NumPy values) as static JSON text at ``entity``.
@@ -341,23 +336,6 @@ class Recorder:
             self._rec.flush()
         finally:
             self._rec.disconnect()
-
-    @property
-    def closed(self) -> bool:
-        """True once :meth:`close` ran."""
-        return self._closed
-
-    def _check_open(self) -> None:
-        if self._closed:
-            raise RuntimeError(f"recording {self.path} is closed")
-
-    def __enter__(self) -> Recorder:
-        return self
-
-    def __exit__(self, exc_type, exc, tb) -> None:
-        if exc is not None and not self._closed:
-            self.event(f"run aborted: {exc_type.__name__}: {exc}", level="ERROR")
-        self.close()
 
     def __repr__(self) -> str:
         state = "closed" if self._closed else "open"
