@@ -182,9 +182,3 @@ def load_dataclass(cls: type[T], mapping: Mapping[str, Any], *, source: str, pre
 def load_toml_dataclass(cls: type[T], path: str | Path) -> T:
     """Read a TOML file and build ``cls`` from it (see ``load_dataclass``)."""
     return load_dataclass(cls, read_toml(path), source=str(path))
-
-
-def field_doc(cls: type, name: str) -> dict[str, Any]:
-    """Unit and range metadata of one field, for help texts and meta-tests."""
-    f = {f.name: f for f in dataclasses.fields(cls)}[name]
-    return {"unit": f.metadata.get("unit", "-"), "range": describe_range(f.metadata)}

@@ -67,8 +67,3 @@ def green_windows(
             out.append((max(start, t_from_s), min(end, t_to_s)))
         k += 1
     return out
-
-
-def phase_table(signal: Signal) -> list[tuple[str, float]]:
-    """The route-direction program as ``[(state, duration_s), ...]`` from the green onset."""
-    return [("G", signal.green_s), ("Y", signal.yellow_s), ("R", signal.red_s)]

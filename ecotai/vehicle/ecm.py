@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from ecotai.vehicle import battery
 from ecotai.vehicle.engine import RPM_TO_RADPS
 from ecotai.vehicle.params import VehicleParams
 from ecotai.vehicle.powertrain import Demand, aux_battery_power_w
@@ -107,9 +106,3 @@ class BaselineEcm:
         traction = d.coupled & (t_dem > 0)
         t = np.where(overrun, regen, np.where(traction, np.where(assist > 0, assist, charge), 0.0))
         return clip_bsg_torque(params, d, soc, t)
-
-
-def soc_after(params: VehicleParams, soc, power_w, dt_s) -> np.ndarray:
-    """SoC after ``dt_s`` at terminal power ``power_w`` (helper for the plant) [-]."""
-    ds, _ = battery.dsoc(params.battery, soc, power_w, dt_s)
-    return np.asarray(soc) + ds

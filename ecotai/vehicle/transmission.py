@@ -52,18 +52,6 @@ def wheel_force_n(trans: Transmission, wheel_radius_m: float, input_torque, gear
     return np.where(t >= 0, t * r * eta, t * r / eta) / wheel_radius_m
 
 
-def upshift_speed_mps(trans: Transmission, gear, load) -> np.ndarray:
-    """Vehicle speed of the upshift out of ``gear`` at pedal ``load`` in [0, 1] [m/s] (inf in top gear)."""
-    light = np.append(np.asarray(trans.upshift_speed_light_mps), np.inf)
-    full = np.append(np.asarray(trans.upshift_speed_full_mps), np.inf)
-    g = _gear_index(gear)
-    ld = np.minimum(np.maximum(np.asarray(load, dtype=float), 0.0), 1.0)
-    lo, hi = light[g], full[g]
-    top = np.isinf(lo)
-    lo_f, hi_f = np.where(top, 0.0, lo), np.where(top, 0.0, hi)
-    return np.where(top, np.inf, lo_f + (hi_f - lo_f) * ld)
-
-
 def scheduled_gear(trans: Transmission, speed_mps, load) -> np.ndarray:
     """Gear of the shift schedule at ``speed_mps`` and pedal ``load`` (no hysteresis) [-]."""
     v = np.asarray(speed_mps, dtype=float)
