@@ -75,8 +75,23 @@ def _check_int_array(src: str, name: str, a: np.ndarray, shape: tuple, low: int,
         raise ConfigError(src, name, f"values {a.min()}..{a.max()} out of range", f"{low}..{high}")
 
 
+class _StagedArrays:
+    """Shared by both problems: list/tuple fields become arrays; the stage count."""
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, (list, tuple)):
+                object.__setattr__(self, f.name, np.asarray(v))
+
+    @property
+    def n_stages(self) -> int:
+        """Number of spatial stages N."""
+        return int(np.asarray(self.stage_profile).shape[0])
+
+
 @dataclass(frozen=True, eq=False)
-class LongTermProblem:
+class LongTermProblem(_StagedArrays):
     """Long-term (v, SoC) problem over N spatial stages (contract arrays).
 
     J[k, i, s] = min over (o, u) of stage_cost + J[k+1, j, s + dsoc] (linear in SoC).
@@ -103,17 +118,6 @@ class LongTermProblem:
     boundary_position_m: np.ndarray | None = None
     """Optional route position of each boundary [m], shape (N+1,)."""
 
-    def __post_init__(self) -> None:
-        for f in fields(self):
-            v = getattr(self, f.name)
-            if isinstance(v, (list, tuple)):
-                object.__setattr__(self, f.name, np.asarray(v))
-
-    @property
-    def n_stages(self) -> int:
-        """Number of spatial stages N."""
-        return int(np.asarray(self.stage_profile).shape[0])
-
     @property
     def shape(self) -> tuple[int, int]:
         """State grid shape (nv, ns)."""
@@ -126,7 +130,7 @@ class LongTermProblem:
 
 
 @dataclass(frozen=True, eq=False)
-class ShortTermProblem:
+class ShortTermProblem(_StagedArrays):
     """Short-term (v, SoC, t) problem over N spatial stages (contract arrays).
 
     Adds to the long-term problem: a time grid, signal windows per boundary,
@@ -183,17 +187,6 @@ class ShortTermProblem:
     """Deceleration bound b_max in the braking-distance term [m/s^2] (positive)."""
     gap_max_m: float = math.inf
     """Largest admissible gap (radar range) [m]."""
-
-    def __post_init__(self) -> None:
-        for f in fields(self):
-            v = getattr(self, f.name)
-            if isinstance(v, (list, tuple)):
-                object.__setattr__(self, f.name, np.asarray(v))
-
-    @property
-    def n_stages(self) -> int:
-        """Number of spatial stages N."""
-        return int(np.asarray(self.stage_profile).shape[0])
 
     @property
     def shape(self) -> tuple[int, int, int]:
