@@ -30,6 +30,12 @@ MPH = 0.44704
 """One mile per hour [m/s]."""
 
 
+def _check_step_multiple(source: str, field: str, value: float) -> None:
+    """Raise ``ConfigError`` unless ``value`` is a whole number of 0.1 s simulation steps."""
+    if abs(round(value * 10) - value * 10) > 1e-6:
+        raise ConfigError(source, field, f"{value!r} is not a multiple of the 0.1 s step", "multiples of 0.1 s")
+
+
 @dataclass(frozen=True)
 class Segment:
     """A stretch of road with one speed limit and one grade."""
@@ -91,10 +97,7 @@ class Signal:
                 source, f"{name}green_s", f"leaves red_s = {self.red_s:g} s for the cross street",
                 f"cycle_s - green_s - yellow_s >= 2 * all_red_s + yellow_s + 5 = {min_red:g} s")
         for attr in ("offset_s", "green_s", "yellow_s", "cycle_s", "all_red_s"):
-            v = getattr(self, attr)
-            if abs(round(v * 10) - v * 10) > 1e-6:
-                raise ConfigError(source, f"{name}{attr}", f"{v!r} is not a multiple of the 0.1 s step",
-                                  "multiples of 0.1 s")
+            _check_step_multiple(source, f"{name}{attr}", getattr(self, attr))
 
 
 @dataclass(frozen=True)
@@ -257,10 +260,9 @@ class Scenario:
             raise ConfigError(source, "departures_s", "at least one departure time is required")
         if any(d < 0 for d in self.departures_s):
             raise ConfigError(source, "departures_s", "negative departure time", ">= 0")
-        for attr in ("control_period_s", "ego_depart_delay_s", "lead.driver.action_step_s"):
-            v = self.lead.driver.action_step_s if attr.startswith("lead") else getattr(self, attr)
-            if abs(round(v * 10) - v * 10) > 1e-6:
-                raise ConfigError(source, attr, f"{v!r} is not a multiple of the 0.1 s step", "multiples of 0.1 s")
+        _check_step_multiple(source, "control_period_s", self.control_period_s)
+        _check_step_multiple(source, "ego_depart_delay_s", self.ego_depart_delay_s)
+        _check_step_multiple(source, "lead.driver.action_step_s", self.lead.driver.action_step_s)
         if self.network.net_file is not None and not self.network.edges:
             raise ConfigError(source, "network.edges", "required with network.net_file",
                               "the route as a list of edge ids")
