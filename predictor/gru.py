@@ -145,12 +145,7 @@ class GRUPredictor:
         p = Path(path)
         if not p.is_file():
             raise EcotaiError(f"{p}: GRU-ED weights file not found")
-        try:
-            ck = torch.load(p, map_location="cpu", weights_only=True)
-        except Exception as exc:
-            raise EcotaiError(f"{p}: not a readable GRU-ED weights file ({type(exc).__name__})") from None
-        if not isinstance(ck, dict) or ck.get("format") != FORMAT:
-            raise EcotaiError(f"{p}: not a GRU-ED weights file (format tag {FORMAT!r} missing)")
+        ck = load_tagged(p, FORMAT, "GRU-ED weights file", f"not a GRU-ED weights file (format tag {FORMAT!r} missing)")
         try:
             cfg = ck["config"]
             th_s, tp_s = float(cfg["th_s"]), float(cfg["tp_s"])
@@ -162,6 +157,21 @@ class GRUPredictor:
             raise EcotaiError(f"{p}: corrupt GRU-ED weights ({type(exc).__name__}: {str(exc).splitlines()[0]})") from None
         scaler = MinMaxScaler.from_dict(ck.get("scaler", {}), str(p))
         return cls(model, scaler, th_s, tp_s, meta=ck.get("meta", {}), device=device, script=script)
+
+
+def load_tagged(path: Path, fmt: str, what: str, tag_error: str) -> dict:
+    """``torch.load(path, weights_only=True)`` of a dict whose ``format`` is ``fmt``.
+
+    EcotaiError ``"{path}: not a readable {what} (...)"`` if torch cannot read it,
+    ``"{path}: {tag_error}"`` if the format tag is not ``fmt``.
+    """
+    try:
+        ck = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:
+        raise EcotaiError(f"{path}: not a readable {what} ({type(exc).__name__})") from None
+    if not isinstance(ck, dict) or ck.get("format") != fmt:
+        raise EcotaiError(f"{path}: {tag_error}")
+    return ck
 
 
 _NAME_RE = re.compile(r"^gru_th(?P<th>\d+(?:\.\d+)?)_tp(?P<tp>\d+(?:\.\d+)?)(?:_(?P<variant>[a-z]+))?$")

@@ -21,7 +21,7 @@ import numpy as np
 import torch
 from ecotai.predictor.base import steps
 from ecotai.predictor.data import Track, check_lengths, make_windows, split_by_vehicle
-from ecotai.predictor.gru import GRUED, GRUPredictor
+from ecotai.predictor.gru import GRUED, GRUPredictor, load_tagged
 from ecotai.predictor.scaler import MinMaxScaler
 
 from ecotai.errors import EcotaiError
@@ -141,12 +141,7 @@ def _save_checkpoint(path: Path, cfg: TrainConfig, epoch: int, model, opt, sched
 
 
 def _load_checkpoint(path: Path, cfg: TrainConfig) -> dict:
-    try:
-        ck = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:
-        raise EcotaiError(f"{path}: not a readable training checkpoint ({type(exc).__name__})") from None
-    if not isinstance(ck, dict) or ck.get("format") != CHECKPOINT_FORMAT:
-        raise EcotaiError(f"{path}: not a GRU-ED training checkpoint")
+    ck = load_tagged(path, CHECKPOINT_FORMAT, "training checkpoint", "not a GRU-ED training checkpoint")
     old = {k: v for k, v in ck["config"].items() if k != "epochs"}
     new = {k: v for k, v in asdict(cfg).items() if k != "epochs"}
     diff = sorted(k for k in new if old.get(k) != new[k])
