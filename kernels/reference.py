@@ -21,13 +21,7 @@ from .problems import (
     ShortTermProblem,
     ShortTermSolution,
 )
-from .tables import index_weights, lead_ok_mask, move_ok_mask
-
-
-def _blend(a: np.ndarray, b: np.ndarray, w) -> np.ndarray:
-    """(1 - w) a + w b, reading only ``a`` where ``w == 0`` (so inf * 0 never occurs)."""
-    with np.errstate(invalid="ignore"):
-        return np.where(w > 0, (1.0 - w) * a + w * b, a)
+from .tables import blend, index_weights, lead_ok_mask, move_ok_mask
 
 
 def _terminal(p, dtype) -> np.ndarray:
@@ -57,8 +51,8 @@ def longterm_stage(p: LongTermProblem, k: int, j_next: np.ndarray, dtype=np.floa
             lo, lo2, w, _, _ = index_weights(np.where(np.isfinite(c), dsoc / ds, np.nan), ns)
             s1, s2 = s[None, :] + lo[:, None], s[None, :] + lo2[:, None]
             ok = j_ok[:, None] & np.isfinite(c)[:, None] & (s1 >= 0) & (s2 <= ns - 1)
-            val = c[:, None] + _blend(j_next[jc, np.clip(s1, 0, ns - 1)],
-                                      j_next[jc, np.clip(s2, 0, ns - 1)], w.astype(dtype)[:, None])
+            val = c[:, None] + blend(j_next[jc, np.clip(s1, 0, ns - 1)],
+                                     j_next[jc, np.clip(s2, 0, ns - 1)], w.astype(dtype)[:, None])
             val = np.where(ok, val, np.inf)
             better = val < best
             best = np.where(better, val, best)
@@ -111,9 +105,9 @@ def shortterm_move(p: ShortTermProblem, k: int, j_next: np.ndarray, dtype=np.flo
             s1, s2 = s[None, :] + sl[:, None], s[None, :] + sl2[:, None]  # (nv, ns)
             s_ok = (s1 >= 0) & (s2 <= ns - 1)
             s1c, s2c = np.clip(s1, 0, ns - 1)[:, :, None], np.clip(s2, 0, ns - 1)[:, :, None]
-            lo_s = _blend(j_next[jc, s1c, t1c], j_next[jc, s1c, t2c], tw)
-            hi_s = _blend(j_next[jc, s2c, t1c], j_next[jc, s2c, t2c], tw)
-            val = c[:, None, None] + _blend(lo_s, hi_s, sw.astype(dtype)[:, None, None])
+            lo_s = blend(j_next[jc, s1c, t1c], j_next[jc, s1c, t2c], tw)
+            hi_s = blend(j_next[jc, s2c, t1c], j_next[jc, s2c, t2c], tw)
+            val = c[:, None, None] + blend(lo_s, hi_s, sw.astype(dtype)[:, None, None])
             ok = (j_ok & np.isfinite(c))[:, None, None] & s_ok[:, :, None] & t_ok[:, None, :]
             val = np.where(ok, val, np.inf)
             better = val < best
@@ -146,7 +140,7 @@ def shortterm_stage(p: ShortTermProblem, k: int, j_next: np.ndarray, move_ok: np
             if not lead_ok[0, ti]:
                 continue
             nxt = best[0, :, ti + 1]
-            cand = wc + _blend(nxt[s1c], nxt[s2c], np.asarray(w[0], dtype=dtype))
+            cand = wc + blend(nxt[s1c], nxt[s2c], np.asarray(w[0], dtype=dtype))
             cand = np.where(s_ok, cand, np.inf)
             take = cand < best[0, :, ti]
             best[0, take, ti] = cand[take]

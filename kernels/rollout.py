@@ -19,7 +19,7 @@ import numpy as np
 from ecotai.errors import ConfigError
 
 from .problems import LongTermProblem, ShortTermProblem
-from .tables import index_weights
+from .tables import blend, node_weights
 
 
 @dataclass(frozen=True, eq=False)
@@ -48,31 +48,16 @@ class Plan:
     """Cost-to-go J[0] interpolated at the initial state (+inf if infeasible)."""
 
 
-def _axis(x: np.ndarray, n: int):
-    """Neighbour indices and weights of continuous index positions ``x`` (any shape).
-
-    Returns lo, lo2, w, ok with ``ok`` False where the neighbours leave 0..n-1.
-    """
-    lo, lo2, w, first, stop = index_weights(x, n)
-    ok = np.isfinite(x) & (first == 0) & (stop > 0)
-    return np.clip(lo, 0, n - 1), np.clip(lo2, 0, n - 1), w, ok
-
-
-def _blend(a, b, w):
-    with np.errstate(invalid="ignore"):
-        return np.where(w > 0, (1.0 - w) * a + w * b, a)
-
-
 def _interp(Jk: np.ndarray, j: np.ndarray, xs: np.ndarray, xt: np.ndarray | None) -> np.ndarray:
     """J[k] at velocity index ``j`` and continuous SoC / time index ``xs`` / ``xt`` (broadcast)."""
     ns = Jk.shape[1]
-    s1, s2, ws, oks = _axis(xs, ns)
+    s1, s2, ws, oks = node_weights(xs, ns)
     if xt is None:
-        val = _blend(Jk[j, s1], Jk[j, s2], ws)
+        val = blend(Jk[j, s1], Jk[j, s2], ws)
         ok = oks
     else:
-        t1, t2, wt, okt = _axis(xt, Jk.shape[2])
-        val = _blend(_blend(Jk[j, s1, t1], Jk[j, s1, t2], wt), _blend(Jk[j, s2, t1], Jk[j, s2, t2], wt), ws)
+        t1, t2, wt, okt = node_weights(xt, Jk.shape[2])
+        val = blend(blend(Jk[j, s1, t1], Jk[j, s1, t2], wt), blend(Jk[j, s2, t1], Jk[j, s2, t2], wt), ws)
         ok = oks & okt
     return np.where(ok, val, np.inf)
 
@@ -112,13 +97,13 @@ def rollout(problem: LongTermProblem | ShortTermProblem, solution, v0_mps: float
         return None if not short else (np.asarray(t, dtype=np.float64) - tg[0]) / dtg
 
     xv = (float(v0_mps) - v[0]) / dv
-    i_lo, i_hi, wv, _ = _axis(np.array(xv), nv)
+    i_lo, i_hi, wv, _ = node_weights(np.array(xv), nv)
     i_lo, i_hi, wv = int(i_lo), int(i_hi), float(wv)
     soc, t = float(soc0), float(t0_s)
     xs0 = np.array((soc - sg[0]) / ds)
     e_lo = _interp(J[0], np.array(i_lo), xs0, tx(t))
     e_hi = _interp(J[0], np.array(i_hi), xs0, tx(t))
-    expected = float(_blend(e_lo, e_hi, wv))
+    expected = float(blend(e_lo, e_hi, wv))
 
     speed = np.full(n + 1, np.nan)
     vidx = np.full(n + 1, -1, dtype=np.int64)

@@ -46,6 +46,23 @@ def index_weights(dx: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.nd
     return (lo.astype(np.int32), lo2.astype(np.int32), w, first.astype(np.int32), stop.astype(np.int32))
 
 
+def node_weights(x: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Neighbour nodes and weight of continuous index positions ``x`` (any shape) on 0..n-1.
+
+    Returns (lo, lo2, w, ok): the nodes clipped into 0..n-1 and ``ok`` False where a
+    needed neighbour leaves the grid or ``x`` is not finite (same snapping as ``index_weights``).
+    """
+    lo, lo2, w, first, stop = index_weights(x, n)
+    ok = np.isfinite(x) & (first == 0) & (stop > 0)
+    return np.clip(lo, 0, n - 1), np.clip(lo2, 0, n - 1), w, ok
+
+
+def blend(a: np.ndarray, b: np.ndarray, w) -> np.ndarray:
+    """(1 - w) a + w b, reading only ``a`` where ``w == 0`` (so inf * 0 never occurs)."""
+    with np.errstate(invalid="ignore"):
+        return np.where(w > 0, (1.0 - w) * a + w * b, a)
+
+
 def lead_ok_mask(p) -> np.ndarray:
     """Gap constraint at every grid node (k, i, t), shape (N+1, nv, nt), bool.
 
