@@ -106,6 +106,8 @@ def train(th, tp, data, out, epochs, hidden, stride, windows_per_epoch, seed, de
     """
     from ecotai.predictor.data import load_tracks
 
+    if resume and not checkpoint:
+        raise click.UsageError("--resume needs --checkpoint PATH")
     dirs = _data_dirs(data)
     tracks = load_tracks(*dirs)
     out = Path(out or f"gru_th{th:g}_tp{tp:g}.pt")
@@ -113,8 +115,6 @@ def train(th, tp, data, out, epochs, hidden, stride, windows_per_epoch, seed, de
         [f"--th {th:g} --tp {tp:g}"] + [f"--data {shlex.quote(str(d))}" for d in data]
         + [f"--epochs {epochs} --hidden {hidden} --stride {stride:g} --windows-per-epoch {windows_per_epoch} "
            f"--seed {seed}"])
-    if resume and not checkpoint:
-        raise click.UsageError("--resume needs --checkpoint PATH")
     pred, rep, res = _train_one(tracks, dirs, th, tp, epochs, hidden, stride, seed, device, threads, command,
                                 windows_per_epoch, checkpoint, resume)
     pred.save(out)

@@ -105,3 +105,9 @@ def test_train_and_sensitivity_small(pairs_dir, tmp_path):
     assert len((sdir / "sensitivity.csv").read_text().strip().splitlines()) == 3
     msg = _one_error_line(_run("sensitivity", "--pairs", "5-5"))
     assert "Th:Tp" in msg
+
+
+def test_resume_without_checkpoint_is_a_usage_error_before_data_is_read(tmp_path):
+    r = _run("train", "--resume", "--data", str(tmp_path / "no_such_folder"))
+    assert r.exit_code == 2
+    assert "--resume needs --checkpoint" in r.output
