@@ -13,31 +13,18 @@ from __future__ import annotations
 import numpy as np
 
 from ecotai.kernels.problems import ShortTermProblem
+from ecotai.kernels.tables import blend, node_weights
 
 
 def _interp_st(Jk: np.ndarray, soc_grid, t_grid, soc, t) -> np.ndarray:
     """Bilinear J[..., ns, nt] at (soc, t) arrays; +inf outside or next to an infeasible node."""
-    ns, nt = len(soc_grid), len(t_grid)
-    out = []
-    for q, grid, n in ((soc, soc_grid, ns), (t, t_grid, nt)):
-        x = (np.asarray(q, float) - grid[0]) / (grid[1] - grid[0])
-        x = np.where(np.isfinite(x), x, -1.0)
-        lo = np.floor(x)
-        w = x - lo
-        up = w > 1 - 1e-6
-        lo = np.where(up, lo + 1, lo)
-        w = np.where(up | (w < 1e-6), 0.0, w)
-        ok = (lo >= 0) & (lo + (w > 0) <= n - 1)
-        out.append((np.clip(lo, 0, n - 1).astype(int), np.clip(lo + 1, 0, n - 1).astype(int), w, ok))
+    out = [node_weights((np.asarray(q, float) - grid[0]) / (grid[1] - grid[0]), len(grid))
+           for q, grid in ((soc, soc_grid), (t, t_grid))]
     (s1, s2, ws, oks), (t1, t2, wt, okt) = out
     lead = np.arange(Jk.shape[0]) if Jk.ndim == 3 else None
 
     def at(a, b):
         return Jk[lead, a, b] if lead is not None else Jk[a, b]
-
-    def blend(a, b, w):
-        with np.errstate(invalid="ignore"):
-            return np.where(w > 0, (1 - w) * a + w * b, a)
 
     val = blend(blend(at(s1, t1), at(s1, t2), wt), blend(at(s2, t1), at(s2, t2), wt), ws)
     val = np.where(np.isnan(val), np.inf, val)
