@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import click
-from ecotai.cli.common import echo_json, parse_float_list
+from ecotai.cli.common import echo_json, parse_float_list, parse_int_range
 
 CSV_COLUMNS = ("dv_mps", "ns", "dt_s", "backend", "arch", "lt_stages", "lt_states", "lt_controls",
                "lt_solve_s", "lt_evals_per_s", "lt_mem_mb", "lt_build_s", "fuel_g", "travel_time_s",
@@ -60,11 +60,7 @@ def scale(scenario_name: str, vehicle_path: Path | None, dv: str, ns: str, dt: s
     from ecotai.scenario import load_scenario
     from ecotai.vehicle import load_vehicle
 
-    try:
-        ns_list = [int(x) for x in parse_float_list(ns, "--ns")]
-    except ValueError:
-        raise click.BadParameter(f"{ns!r} is not a list of integers", param_hint="--ns") from None
-    settings = settings_grid(parse_float_list(dv, "--dv"), ns_list, parse_float_list(dt, "--dt"),
+    settings = settings_grid(parse_float_list(dv, "--dv"), parse_int_range(ns, "--ns"), parse_float_list(dt, "--dt"),
                              [b.strip() for b in backends.split(",") if b.strip()], full=full)
     sc = load_scenario(scenario_name)
     veh = load_vehicle(vehicle_path)
