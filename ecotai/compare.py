@@ -202,13 +202,18 @@ def _add_relative(rows: list[dict]) -> None:
     base = {r["departure"]: r for r in rows if r.get("controller") == "baseline" and "fuel_g" in r}
     for r in rows:
         b = base.get(r.get("departure"))
-        if b is None or "fuel_g" not in r:
-            r["fuel_saving_pct"] = r["time_change_pct"] = r["corrected_saving_pct"] = None
-            continue
-        r["fuel_saving_pct"] = 100.0 * (b["fuel_g"] - r["fuel_g"]) / b["fuel_g"]
-        bc, rc = b.get("fuel_soc_corrected_g"), r.get("fuel_soc_corrected_g")
-        r["corrected_saving_pct"] = 100.0 * (bc - rc) / bc if bc and rc is not None else None
-        r["time_change_pct"] = 100.0 * (r["travel_time_s"] - b["travel_time_s"]) / b["travel_time_s"]
+        r.update(_relative(b if b is not None and "fuel_g" in r else None, r))
+
+
+def _relative(base: dict | None, r: dict) -> dict:
+    """Fuel saving, travel-time change and SoC-corrected saving of ``r`` against ``base`` [%]
+    (all None without a base)."""
+    if base is None:
+        return dict(fuel_saving_pct=None, time_change_pct=None, corrected_saving_pct=None)
+    bc, rc = base.get("fuel_soc_corrected_g"), r.get("fuel_soc_corrected_g")
+    return dict(fuel_saving_pct=100.0 * (base["fuel_g"] - r["fuel_g"]) / base["fuel_g"],
+                time_change_pct=100.0 * (r["travel_time_s"] - base["travel_time_s"]) / base["travel_time_s"],
+                corrected_saving_pct=100.0 * (bc - rc) / bc if bc and rc is not None else None)
 
 
 def _mean(vals) -> float | None:
@@ -238,13 +243,7 @@ def averages(rows: list[dict]) -> list[dict]:
         out.append(a)
     base = next((a for a in out if a["controller"] == "baseline"), None)
     for a in out:
-        if base and base["fuel_g"] and a["fuel_g"] is not None:
-            a["fuel_saving_pct"] = 100.0 * (base["fuel_g"] - a["fuel_g"]) / base["fuel_g"]
-            a["time_change_pct"] = 100.0 * (a["travel_time_s"] - base["travel_time_s"]) / base["travel_time_s"]
-            bc, ac = base.get("fuel_soc_corrected_g"), a.get("fuel_soc_corrected_g")
-            a["corrected_saving_pct"] = 100.0 * (bc - ac) / bc if bc and ac is not None else None
-        else:
-            a["fuel_saving_pct"] = a["time_change_pct"] = a["corrected_saving_pct"] = None
+        a.update(_relative(base if base and base["fuel_g"] and a["fuel_g"] is not None else None, a))
     return out
 
 
