@@ -53,7 +53,7 @@ class EvalResult:
                 "n_tracks_skipped": self.n_tracks_skipped}
 
 
-def rmse_table(pred: np.ndarray, truth: np.ndarray, tp_s: float) -> tuple[float, list[float]]:
+def rmse_table(pred: np.ndarray, truth: np.ndarray) -> tuple[float, list[float]]:
     """Overall RMSE and RMSE per second of horizon [m/s] of ``[N, m]`` forecasts."""
     err2 = (np.asarray(pred, np.float64) - np.asarray(truth, np.float64)) ** 2
     per_s = int(round(1.0 / DT_S))
@@ -81,7 +81,7 @@ def evaluate_tracks(tracks: list[Track], th_s: float, tp_s: float, gru=None, str
         preds[name] = p.predict_batch(w.history)
     rmse, per = {}, {}
     for name, p in preds.items():
-        rmse[name], per[name] = rmse_table(p, w.future, tp_s)
+        rmse[name], per[name] = rmse_table(p, w.future)
     return EvalResult(th_s=float(th_s), tp_s=float(tp_s), n_windows=len(w), n_tracks=len(usable),
                       n_tracks_skipped=len(tracks) - len(usable), rmse_mps=rmse, per_second=per,
                       truth_mps=w.future, predictions_mps=preds, history_mps=w.history[:, :, 0])
