@@ -80,12 +80,13 @@ def settings_grid(dv: Sequence[float], ns: Sequence[int], dt: Sequence[float],
 
 
 def _timed(fn, repeats: int):
+    """(last result, median wall time [s]) of ``repeats`` calls of ``fn``."""
     times, out = [], None
     for _ in range(max(1, repeats)):
         t0 = time.perf_counter()
         out = fn()
         times.append(time.perf_counter() - t0)
-    return out, statistics.median(times), times
+    return out, statistics.median(times)
 
 
 def _mb(*arrays) -> float:
@@ -134,7 +135,7 @@ def run_setting(s: ScaleSetting, scenario, vehicle, *, repeats: int = 3, precisi
         t_in = time.perf_counter()
         if warmup and s.backend != "numpy":
             solve_lt(p)  # compile / load kernels outside the timing
-        sol, med, _ = _timed(lambda: solve_lt(p), repeats)
+        sol, med = _timed(lambda: solve_lt(p), repeats)
         timing["lt"] = med
         timing["lt_total"] = time.perf_counter() - t_in
         return sol
@@ -171,7 +172,7 @@ def run_setting(s: ScaleSetting, scenario, vehicle, *, repeats: int = 3, precisi
     sp, meta = built
     if warmup and s.backend != "numpy":
         solve_st(sp)
-    sol, med, _ = _timed(lambda: solve_st(sp), repeats)
+    sol, med = _timed(lambda: solve_st(sp), repeats)
     nst, (v1, s1, t1) = sp.n_stages, sp.shape
     nc1 = int(np.prod(np.shape(sp.stage_cost)[2:]))
     row.update(st_stages=nst, st_states=v1 * s1 * t1, st_controls=nc1, st_solve_s=round(med, 5),
