@@ -12,6 +12,8 @@ import time
 
 import numpy as np
 
+from ecotai.errors import ConfigError
+
 from . import backend
 from .problems import MAX_STATES, LongTermProblem, LongTermSolution
 from .tables import sweep_tables, terminal_values
@@ -82,8 +84,6 @@ def solve_longterm(problem: LongTermProblem, *, validate: bool = True) -> LongTe
     n = problem.n_stages
     nv, ns = problem.shape
     if (n + 1) * nv * ns > MAX_STATES:
-        from ecotai.errors import ConfigError
-
         raise ConfigError("LongTermProblem", "stage_profile/v_grid/soc_grid",
                           f"(N+1) x nv x ns = {(n + 1) * nv * ns} cost-to-go entries", "< 2^31")
     tb = sweep_tables(problem, dtype)

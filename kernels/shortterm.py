@@ -24,6 +24,8 @@ import time
 
 import numpy as np
 
+from ecotai.errors import ConfigError
+
 from . import backend
 from .longterm import from_device, to_device
 from .problems import MAX_STATES, POLICY_INFEASIBLE, ShortTermProblem, ShortTermSolution
@@ -251,8 +253,6 @@ def solve_shortterm(problem: ShortTermProblem, *, kernel: str = "auto", t_chunk:
     (N+1, nv, ns, nt) with +inf for infeasible and the policy (N, nv, ns, nt)
     int32 (o * nu + u, -1 infeasible, -2 wait).
     """
-    from ecotai.errors import ConfigError
-
     if kernel not in KERNELS:
         raise ConfigError("solve_shortterm", "kernel", f"unknown kernel {kernel!r}", " | ".join(KERNELS))
     if t_chunk is not None and not 1 <= int(t_chunk) <= TB:
