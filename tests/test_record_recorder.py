@@ -117,3 +117,21 @@ def test_folder_path_is_a_user_error(tmp_path):
 )
 def test_unit_from_name(name, unit):
     assert unit_from_name(name) == unit
+
+
+@pytest.mark.parametrize("kind", ["Recorder", "BackgroundRecorder"])
+def test_an_exception_in_the_with_block_is_logged_and_the_file_closed(tmp_path, kind):
+    from ecotai.record import BackgroundRecorder
+
+    cls = Recorder if kind == "Recorder" else BackgroundRecorder
+    path = tmp_path / "aborted.rrd"
+    with pytest.raises(ValueError, match="boom"):
+        with cls(path) as rec:
+            rec.set_time(0.0, 0)
+            rec.event("close to the lead car", level="warning")
+            with pytest.raises(ValueError, match="is not one of"):
+                rec.event("x", level="LOUD")
+            raise ValueError("boom")
+    assert rec.closed
+    events = [(e.level, e.text) for e in read_recording(path, require_ecotai=False).events]
+    assert events == [("WARN", "close to the lead car"), ("ERROR", "run aborted: ValueError: boom")]
