@@ -189,7 +189,8 @@ def test_sumo_failure_mid_run_flushes_the_recording(scen, net, tmp_path):
 def test_wall_limit_stops_a_run(scen, net):
     from ecotai.sim import run_simulation
 
-    res = run_simulation(scen, make_controller("glosa"), 1, network=net, wall_limit_s=0.5)
+    # Every step exceeds a zero limit: no race with a trip fast enough to arrive (~0.8 s in all).
+    res = run_simulation(scen, make_controller("glosa"), 1, network=net, wall_limit_s=0.0)
     assert res.summary["status"] == "wall_limit" and not res.summary["completed"]
 
 
