@@ -296,7 +296,7 @@ class ShortTermMpc:
         dt0 = np.full((1, nv, no), np.inf)
         # a standing lead ahead ends the horizon early (see MpcSettings.blocked_time_weight)
         blocked = kN < kN_nominal and lead is not None and lead.speed_mps < ms.stopped_lead_mps
-        if blocked:  # see MpcSettings.blocked_time_weight
+        if blocked:
             gm, wb = self.settings.gamma, ms.blocked_time_weight
             cost_row = np.where(np.isfinite(cost_row),
                                 gm * fuel_row + (1 - gm) * wb * np.where(np.isfinite(dt_row), dt_row, 0.0)[:, None],

@@ -259,14 +259,9 @@ class EcoController:
         return min(ahead) if ahead else None
 
     def _served_boundaries(self) -> tuple[int, ...]:
-        rg = self.lt.route_grid
-        out = []
+        pos = self.lt.route_grid.boundary_position_m
         back = self.settings.problem.stop_setback_m
-        for x in self.served:
-            k = int(np.argmin(np.abs(rg.boundary_position_m - max(0.0, x - back))))
-            out.append(k)
-        # stop lines behind the ego count as served
-        return tuple(out)
+        return tuple(int(np.argmin(np.abs(pos - max(0.0, x - back)))) for x in self.served)
 
     def command(self, obs):
         from ecotai.controllers.base import Command
