@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ecotai.controllers.base import LeadObs, Observation, SignalObs
+from ecotai.safety import GapParams, idm_accel
 from ecotai.spat import green_windows, signal_state, time_to_switch
 
 
@@ -35,12 +36,12 @@ class LoopResult:
     fallbacks: int = 0
 
 
-def _idm(v, v_des, gap, v_obst, a=1.6, b=2.5, T=1.4, s0=2.5):
-    free = 1 - (v / max(v_des, 0.1)) ** 4
-    if gap is None:
-        return a * free
-    s_star = s0 + max(0.0, v * T + v * (v - v_obst) / (2 * math.sqrt(a * b)))
-    return a * (free - (s_star / max(gap, 0.1)) ** 2)
+#: The lead driver's IDM parameters.
+LEAD_IDM = GapParams(d0_m=2.5, time_gap_s=1.4, accel_mps2=1.6, decel_mps2=2.5)
+
+
+def _idm(v, v_des, gap, v_obst, s0=2.5):
+    return idm_accel(v, v_des, gap, v_obst, LEAD_IDM, s0, 4.0)
 
 
 def run_loop(scenario, controller, vehicle, *, lead_start_m=30.0, lead=True, t_end_s=400.0,
