@@ -1,6 +1,7 @@
 """PNG figures for ``ecotai predictor``: predicted vs actual speed, correlation, sensitivity bars.
 
-Presentation only (matplotlib with the Agg backend); the numbers come from
+Presentation only (``matplotlib.figure.Figure``, no pyplot; written with
+:func:`ecotai.figures.save_figure`); the numbers come from
 ``ecotai.predictor.evaluate.EvalResult``.
 """
 
@@ -9,31 +10,24 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+from ecotai.predictor.base import DT_S
+from matplotlib.figure import Figure
+
+from ecotai.figures import save_figure
 
 _LABELS = {"gru": "GRU-ED", "cv": "const. velocity", "ca": "const. acceleration"}
 
 
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def plot_examples(res, path: Path, n: int = 6) -> Path:
     """History, true future and each forecast for ``n`` windows with large speed changes."""
-    plt = _plt()
-    path.parent.mkdir(parents=True, exist_ok=True)
     change = np.abs(res.truth_mps[:, -1] - res.history_mps[:, -1])
     order = np.argsort(change)
     picks = order[np.linspace(len(order) // 2, len(order) - 1, n).astype(int)]
-    dt = 0.1
     th_steps, tp_steps = res.history_mps.shape[1], res.truth_mps.shape[1]
-    t_h = (np.arange(th_steps) - th_steps + 1) * dt
-    t_f = np.arange(1, tp_steps + 1) * dt
-    fig, axes = plt.subplots(2, (n + 1) // 2, figsize=(4 * ((n + 1) // 2), 6), sharex=True)
+    t_h = (np.arange(th_steps) - th_steps + 1) * DT_S
+    t_f = np.arange(1, tp_steps + 1) * DT_S
+    fig = Figure(figsize=(4 * ((n + 1) // 2), 6))
+    axes = fig.subplots(2, (n + 1) // 2, sharex=True)
     for ax, i in zip(np.ravel(axes), picks, strict=False):
         ax.plot(t_h, res.history_mps[i], color="0.4", label="history")
         ax.plot(t_f, res.truth_mps[i], color="k", lw=2, label="actual")
@@ -46,20 +40,17 @@ def plot_examples(res, path: Path, n: int = 6) -> Path:
     np.ravel(axes)[0].legend(fontsize=7)
     fig.suptitle(f"Predicted vs actual lead speed, [Th, Tp] = [{res.th_s:g}, {res.tp_s:g}] s")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=110)
 
 
 def plot_correlation(res, path: Path, max_points: int = 20000) -> Path:
     """Predicted vs actual speed scatter for each predictor, with the Pearson r and RMSE."""
-    plt = _plt()
-    path.parent.mkdir(parents=True, exist_ok=True)
     names = [k for k in ("gru", "cv", "ca") if k in res.predictions_mps]
     truth = res.truth_mps.ravel()
     rng = np.random.default_rng(0)
     idx = rng.choice(truth.size, size=min(max_points, truth.size), replace=False)
-    fig, axes = plt.subplots(1, len(names), figsize=(4.2 * len(names), 4.2), sharex=True, sharey=True)
+    fig = Figure(figsize=(4.2 * len(names), 4.2))
+    axes = fig.subplots(1, len(names), sharex=True, sharey=True)
     hi = float(truth.max()) * 1.05
     for ax, name in zip(np.atleast_1d(axes), names, strict=True):
         pred = res.predictions_mps[name].ravel()
@@ -71,18 +62,15 @@ def plot_correlation(res, path: Path, max_points: int = 20000) -> Path:
         ax.set_ylabel("predicted speed [m/s]")
     fig.suptitle(f"[Th, Tp] = [{res.th_s:g}, {res.tp_s:g}] s, {res.n_windows} windows")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=110)
 
 
 def plot_sensitivity(rows: list[dict], path: Path) -> Path:
     """Grouped bars of RMSE per [Th, Tp]: paper GRU-ED, ours, CV, CA."""
-    plt = _plt()
-    path.parent.mkdir(parents=True, exist_ok=True)
     labels = [f"[{r['th_s']:g},{r['tp_s']:g}]" for r in rows]
     x = np.arange(len(rows))
-    fig, ax = plt.subplots(figsize=(8, 4))
+    fig = Figure(figsize=(8, 4))
+    ax = fig.subplots()
     series = (("paper_gru_mps", "paper GRU-ED"), ("gru_mps", "GRU-ED (ours)"), ("cv_mps", "CV"), ("ca_mps", "CA"))
     for k, (key, label) in enumerate(series):
         vals = [np.nan if r[key] is None else r[key] for r in rows]
@@ -92,6 +80,4 @@ def plot_sensitivity(rows: list[dict], path: Path) -> Path:
     ax.set_ylabel("RMSE [m/s]")
     ax.legend()
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=110)
