@@ -81,18 +81,6 @@ class LongTermPlan:
         """J_LT at route boundary k, as the terminal cost [nv, ns] of a short-term problem."""
         return self.J[k]
 
-    def value(self, k: int, v_mps: float, soc: float) -> float:
-        """J_LT at boundary k, bilinear in (v, SoC) (+inf if a neighbour is infeasible)."""
-        v, s = self.grids.v_grid, self.grids.soc_grid
-        x = np.clip((v_mps - v[0]) / (v[1] - v[0]), 0, len(v) - 1)
-        y = np.clip((soc - s[0]) / (s[1] - s[0]), 0, len(s) - 1)
-        i0, s0 = min(int(x), len(v) - 2), min(int(y), len(s) - 2)
-        wx, wy = x - i0, y - s0
-        q = self.J[k, i0:i0 + 2, s0:s0 + 2]
-        w = np.array([[(1 - wx) * (1 - wy), (1 - wx) * wy], [wx * (1 - wy), wx * wy]])
-        m = w > 1e-9
-        return float(np.sum(q[m] * w[m])) if np.all(np.isfinite(q[m])) else float("inf")
-
     def greedy_profile(self, soc0: float | None = None) -> dict:
         """Roll the policy forward from the start (v = 0, soc0) on the grid (nearest SoC node).
 
