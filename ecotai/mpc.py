@@ -76,6 +76,10 @@ class MpcSettings:
     this: arriving sooner behind a standing car saves no trip time [-]."""
     stopped_lead_mps: float = param(2.0, "m/s", low=0.0, high=10.0)
     """A measured lead speed below this counts as standing (for ``blocked_time_weight``) [m/s]."""
+    reach_slack_s: float = param(20.0, "s", low=0.0, high=300.0)
+    """A predicted lead that stops ends the horizon behind where it is this long before the
+    time grid's end, so the last boundary can be reached with time to spare (at the grid's
+    very end the ego would have to shadow the creeping lead exactly) [s]."""
     keep_lead_in_range: bool = param(False)
     """Bound the planned gap by the radar range (off: a plan may stop at a red while the
     predicted lead drives on out of range)."""
@@ -136,12 +140,14 @@ class MpcPlan:
 
     def bsg_at(self, t_abs_s: float) -> float | None:
         """BSG torque of the stage being driven at absolute time t [N m]; None while the plan
-        stands at a boundary (the ECM's start-stop keeps the engine off)."""
+        stands at a boundary (the ECM's start-stop keeps the engine off) or leaves the split
+        to the ECM (NaN torque, e.g. a kinematic stop behind a standing lead)."""
         ka = int(np.searchsorted(self.time_s, t_abs_s, side="right") - 1)
         if 0 <= ka < len(self.depart_s) and t_abs_s < self.depart_s[ka] and self.speed_mps[ka] == 0:
             return None
         k = int(np.searchsorted(self.depart_s, t_abs_s, side="right") - 1)
-        return float(self.bsg_torque_nm[min(max(k, 0), len(self.bsg_torque_nm) - 1)])
+        tq = float(self.bsg_torque_nm[min(max(k, 0), len(self.bsg_torque_nm) - 1)])
+        return tq if math.isfinite(tq) else None
 
 
 class ShortTermMpc:
@@ -212,7 +218,8 @@ class ShortTermMpc:
               signals: list[SignalInfo], lead: LeadForecast | None,
               served_stops: tuple[int, ...]) -> tuple[ShortTermProblem, dict] | str | None:
         """The short-term problem at (x, v, soc, now); None when the route end is reached,
-        "blocked" when a stopped (predicted) lead leaves no stage to drive.
+        "blocked" when a stopped (predicted) lead leaves no stage to drive (``plan`` then
+        stops behind it kinematically).
 
         Returns (problem, meta) with meta = {k_global, t_offset_s, i0, soc0, ...}.
         """
@@ -262,7 +269,8 @@ class ShortTermMpc:
         if lp is not None:
             # a predicted lead that stops blocks the route: the horizon ends where the
             # ego can still arrive within the time grid (behind the lead's final position)
-            reach = lp[-1] - self.gap.d0_m - ms.gap_margin_m - 0.5
+            i_reach = max(0, int((span - ms.reach_slack_s) / lead.pred_dt_s))
+            reach = lp[min(i_reach, len(lp) - 1)] - self.gap.d0_m - ms.gap_margin_m - 0.5
             k_reach = int(np.searchsorted(pos, reach, side="right") - 1)
             kN = min(kN, k_reach)
         if kN in served_stops and kN > k_first:
@@ -356,6 +364,33 @@ class ShortTermMpc:
         return prob, meta
 
 
+    def _stop_plan(self, now_s: float, x_m: float, v_mps: float, soc: float,
+                   signals: list[SignalInfo], lead: LeadForecast | None, served_stops: tuple[int, ...],
+                   build_s: float) -> MpcPlan:
+        """The plan when a standing lead blocks the horizon: stand still, or brake at a
+        constant rate to stop ``d0 + gap_margin`` behind it (the spatial grid cannot place a
+        stop between its boundaries). Infeasible when that needs more than the first stage's
+        comfort deceleration (the safety layer brakes then). The BSG torque is left to the
+        ECM (NaN: regenerative braking)."""
+        ms, period = self.mpc, self.mpc.control_period_s
+        rg = self.lt.route_grid
+        vmax0 = rg.v_max_index(self.lt.grids, served=served_stops)
+        unserved = [float(p) for p, vm in zip(rg.boundary_position_m, vmax0, strict=True) if vm == 0]
+        if v_mps < ms.stopped_mps:
+            pos, tt, speed, ok = np.array([x_m, x_m]), np.array([now_s, now_s + period]), np.zeros(2), True
+        else:
+            stop = _stop_point_m(x_m, v_mps, now_s, lead, signals, unserved,
+                                 self.gap.d0_m + ms.gap_margin_m, self.settings.stop_setback_m)
+            d = stop - x_m
+            decel = v_mps * v_mps / (2 * d) if d > 0 else math.inf
+            ok = decel <= self.settings.decel_max_mps2 * ms.first_stage_slack
+            t_stop = 2 * d / v_mps if ok else period
+            pos, tt = np.array([x_m, x_m + max(d, 0.0)]), np.array([now_s, now_s + t_stop])
+            speed = np.array([v_mps, 0.0])
+        return MpcPlan(feasible=bool(ok), position_m=pos, time_s=tt, depart_s=tt + np.array([0.0, period]),
+                       speed_mps=speed, soc=np.array([soc, soc]), bsg_torque_nm=np.full(2, np.nan),
+                       solve_ms=0.0, build_ms=build_s * 1e3, cost=float("nan"), waits=0)
+
     # ----------------------------------------------------------------- solving
     def solve_problem(self, prob: ShortTermProblem):
         """Backward sweep with the configured backend: (J, backend name)."""
@@ -379,14 +414,9 @@ class ShortTermMpc:
         built = self.build(now_s, x_m, v_mps, soc, signals, lead, served_stops)
         if built is None:
             return None
-        if isinstance(built, str):  # blocked by a stopped lead: stand still if standing
-            ok = v_mps < self.mpc.stopped_mps
-            ms_ = (time.perf_counter() - t0) * 1e3
-            return MpcPlan(feasible=ok, position_m=np.array([x_m, x_m]),
-                           time_s=np.array([now_s, now_s + self.mpc.control_period_s]),
-                           depart_s=np.array([now_s, now_s + self.mpc.control_period_s]),
-                           speed_mps=np.zeros(2), soc=np.array([soc, soc]), bsg_torque_nm=np.zeros(2),
-                           solve_ms=0.0, build_ms=ms_, cost=float("nan"), waits=0)
+        if isinstance(built, str):  # blocked by a stopped lead: stop behind it
+            return self._stop_plan(now_s, x_m, v_mps, soc, signals, lead, served_stops,
+                                   time.perf_counter() - t0)
         prob, meta = built
         t1 = time.perf_counter()
         J, _ = self.solve_problem(prob)
@@ -411,6 +441,24 @@ class ShortTermMpc:
                        solve_ms=(t2 - t1) * 1e3, build_ms=(t1 - t0) * 1e3, cost=out["cost"],
                        waits=out["waits"], lead_time_s=meta["lead_time_s"],
                        lead_position_m=meta["lead_position_m"], cost_to_go=ctg)
+
+
+def _stop_point_m(x_m: float, v_mps: float, now_s: float, lead: LeadForecast | None,
+                  signals: list[SignalInfo], stop_boundaries_m, d_behind_m: float, setback_m: float) -> float:
+    """Where a kinematic stop must end: ``d_behind_m`` behind the standing lead, or at the
+    first red signal line (less ``setback_m``) or unserved stop boundary on the way [m]."""
+    stop = math.inf if lead is None else lead.position_m - d_behind_m
+    for sig in signals:
+        line = sig.position_m - setback_m
+        if not x_m < line < stop:
+            continue
+        eta = now_s + 2 * (line - x_m) / max(v_mps, 0.1)
+        if not any(a <= now_s and eta <= b for a, b in sig.green_windows):
+            stop = line
+    for xs in stop_boundaries_m:
+        if x_m < xs < stop:
+            stop = xs
+    return stop
 
 
 def _boundary_of(rg, x_m: float) -> int | None:

@@ -77,7 +77,8 @@ def test_eco_trip_in_sumo_is_safe():
     s = C.run_controller(sc, EcoController(predictor="cv", settings=FAST), 0)
     assert s["status"] == "arrived"
     assert s["collisions"] == 0 and s["red_light_violations"] == 0 and s["stop_sign_violations"] == 0
-    assert s["min_gap_moving_m"] is None or s["min_gap_moving_m"] >= FAST.gap.d0_m - 0.5
+    # the whole trip, insertion included (SUMO waits for a gap above the hard minimum)
+    assert s["min_gap_m"] is not None and s["min_gap_m"] >= FAST.gap.d0_m
     assert s["mpc_solves"] >= 0.8 * s["travel_time_s"]  # re-solved every control period
     assert s["control_period_s"] == 1.0 and s["mpc_solve_ms_median"] is not None
     assert 0 <= s["fallbacks"] <= s["mpc_solves"]

@@ -10,7 +10,7 @@ import pytest
 from ecotai.kernels import reference as kref
 
 from ecotai.longterm import plan_longterm
-from ecotai.mpc import LeadForecast, MpcSettings, ShortTermMpc, SignalInfo
+from ecotai.mpc import LeadForecast, MpcSettings, ShortTermMpc, SignalInfo, _stop_point_m
 from ecotai.problem import (
     ProblemSettings,
     RouteData,
@@ -99,6 +99,29 @@ def test_stopped_lead_close_ahead_holds_the_ego(mpc):
     # moving fast towards it there is no feasible plan: the safety layer must act
     plan = mpc.plan(50.0, 100.0, 12.0, 0.55, [], lead)
     assert not plan.feasible
+
+
+def test_slow_approach_to_a_standing_lead_stops_behind_it(mpc):
+    """Closer to a standing lead than one stage: a constant-deceleration stop d0 + margin
+    behind it, the BSG left to the ECM (was an infeasible plan and a fallback)."""
+    lead = LeadForecast(position_m=120.0, speed_mps=0.0, pred_speed_mps=np.zeros(50))
+    plan = mpc.plan(50.0, 107.0, 3.0, 0.55, [], lead)  # boundary 110 is within min_first_stage_m
+    assert plan.feasible
+    stop = 120.0 - GAP.d0_m - MS.gap_margin_m
+    assert plan.position_m[-1] == pytest.approx(stop)
+    assert plan.speed_mps[-1] == 0.0
+    decel = 3.0 ** 2 / (2 * (stop - 107.0))
+    assert plan.time_s[-1] - 50.0 == pytest.approx(3.0 / decel)
+    # constant deceleration: half-way in time, half the speed
+    assert plan.speed_at(50.0 + 0.5 * 3.0 / decel) == pytest.approx(1.5)
+    assert plan.bsg_at(50.5) is None
+    # a red line (or an unserved stop) before the lead ends the stop there instead
+    red = SignalInfo(300.0, ((200.0, 240.0),))
+    lead2 = LeadForecast(position_m=310.0, speed_mps=0.0, pred_speed_mps=np.zeros(50))
+    assert _stop_point_m(295.0, 2.0, 50.0, lead2, [red], [], 6.0, 2.0) == 298.0
+    green = SignalInfo(300.0, ((0.0, 240.0),))
+    assert _stop_point_m(295.0, 2.0, 50.0, lead2, [green], [], 6.0, 2.0) == 304.0
+    assert _stop_point_m(295.0, 2.0, 50.0, lead2, [green], [301.0], 6.0, 2.0) == 301.0
 
 
 def test_stop_sign_is_a_stop_unless_served(mpc):

@@ -18,6 +18,9 @@ Two kinds of controllers plug into the same loop:
 
 ``reset(scenario, departure_index)`` is called before SUMO starts, so a
 controller may call ``ecotai.sim.lead_trajectory`` there (oracle predictor).
+A plant-driven controller may have an ``insert_gap_m`` attribute [m]: SUMO then
+inserts the ego only once the gap to the lead is at least that (the ego must not
+start inside its own safe gap).
 """
 
 from __future__ import annotations

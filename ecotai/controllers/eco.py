@@ -128,6 +128,13 @@ class EcoController:
         self.fallbacks = 0
         self.longterm_s = float("nan")
 
+    @property
+    def insert_gap_m(self) -> float:
+        """Smallest gap to the lead at which SUMO may insert the ego [m]: above d0 and the
+        safety layer's hard minimum, so the trip does not start in a fallback."""
+        st = self.settings
+        return max(st.gap.d0_m, st.safety.hard_min_gap_m) + 0.5
+
     # ------------------------------------------------------------------ setup
     def reset(self, scenario, departure_index: int) -> None:
         """Prepare a trip: validate the scenario, build the predictor, clear the state."""

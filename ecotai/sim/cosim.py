@@ -136,7 +136,8 @@ def run_simulation(scenario: Scenario, controller, departure_index: int = 0, rec
     try:
         routes = work / "trip.rou.xml"
         S.write_routes(routes, scenario, rm, trip.t_dep, ego=driver if sumo_driven else "plant",
-                       horizon_s=_horizon(scenario, trip.t_dep))
+                       horizon_s=_horizon(scenario, trip.t_dep),
+                       insert_gap_m=None if sumo_driven else getattr(controller, "insert_gap_m", None))
         log.start(scenario, controller, departure_index, rm)
         errors = S.sumo_error_types()
         with S.sumo_session(rm, routes, scenario, work) as ls:

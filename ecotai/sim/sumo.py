@@ -8,6 +8,7 @@ always closes it, so a second run in the same process starts cleanly.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import math
 import sys
 from collections.abc import Iterator
@@ -76,18 +77,25 @@ PLANT_DRIVER = DriverModel(accel_mps2=5.0, decel_mps2=9.0, emergency_decel_mps2=
 
 
 def write_routes(path: Path, scen: Scenario, rm: RouteMap, departure_s: float, *, ego=None,
-                 horizon_s: float) -> None:
+                 horizon_s: float, insert_gap_m: float | None = None) -> None:
     """Write the trip's demand: cross flows, the lead (if enabled) and the ego (if ``ego``).
 
     ``ego`` is None (no ego: the lead's true trajectory), ``"plant"`` or a
     :class:`~ecotai.controllers.base.SumoDriver`. Entries are sorted by departure.
+    ``insert_gap_m`` (plant-driven ego only) is its SUMO ``minGap``: SUMO inserts
+    the ego only once the gap to the lead ahead is at least this [m]. Under the
+    plant's speed mode ``minGap`` has no other effect (collisions are checked with
+    ``--collision.mingap-factor 0``).
     """
     lines = ["<routes>", _vtype("cross", CROSS_DRIVER, length_m=CROSS_DRIVER.length_m)]
     lead = scen.lead.driver
     lines.append(_vtype("leadType", lead, length_m=lead.length_m))
     params = ""
     if ego == "plant":
-        lines.append(_vtype("egoType", PLANT_DRIVER, length_m=scen.ego_length_m))
+        plant = PLANT_DRIVER
+        if insert_gap_m is not None:
+            plant = dataclasses.replace(plant, min_gap_m=max(float(insert_gap_m), plant.min_gap_m))
+        lines.append(_vtype("egoType", plant, length_m=scen.ego_length_m))
     elif ego is not None:
         lines.append(_vtype("egoType", ego.driver, length_m=scen.ego_length_m))
         if ego.glosa:
