@@ -101,3 +101,30 @@ def test_infeasible_scenarios_are_rejected_before_simulating():
     with pytest.raises(EcotaiError, match="never"):
         check_scenario(short_green, FAST)
     check_scenario(sc, FAST)  # the good one passes
+
+
+def _at_stop(t: float, cross: bool | None, v: float = 0.0, x: float = 638.0) -> Observation:
+    return Observation(time_s=t, position_m=x, speed_mps=v, accel_mps2=0.0, soc=0.55, lead=None, signals=(),
+                       next_stop_sign_m=640.0, speed_limit_mps=15.6, grade=0.0, stop_cross_traffic=cross)
+
+
+@pytest.mark.parametrize("cross,blind", [(False, False), (None, True)])
+def test_stop_sign_dwell_depends_on_the_cross_traffic_observation(vehicle, cross, blind):
+    """Standing at a stop line: 1 s when the cross street is seen clear, 5 s when not observed."""
+    c = EcoController(predictor="cv", settings=FAST, vehicle=vehicle)
+    c.reset(mini(), 0)
+    dwell = FAST.stop_dwell_blind_s if blind else FAST.stop_dwell_s
+    targets = [(t, c.command(_at_stop(t, cross)).target_speed_mps) for t in np.arange(100.0, 107.0, 0.1)]
+    held = [t for t, v in targets if v == 0.0]
+    assert held[0] == pytest.approx(100.0) and held[-1] == pytest.approx(100.0 + dwell - 0.1, abs=1e-6)
+    assert all(v > 0.0 for t, v in targets if t > 100.0 + dwell + 1e-6)
+
+
+def test_stop_sign_yields_while_cross_traffic_has_the_right_of_way(vehicle):
+    c = EcoController(predictor="cv", settings=FAST, vehicle=vehicle)
+    c.reset(mini(), 0)
+    ts = np.arange(100.0, 110.0, 0.1)
+    # cross traffic until t = 106 s, then the cross street is clear
+    out = [c.command(_at_stop(t, t < 106.0)).target_speed_mps for t in ts]
+    assert all(v == 0.0 for t, v in zip(ts, out, strict=True) if t < 106.0)
+    assert out[-1] > 0.0

@@ -64,9 +64,13 @@ class EcoSettings:
     """Within this distance of an unserved stop line the speed is capped by a stopping profile [m]."""
     command_bsg: bool = param(True)
     """Send the plan's BSG torque to the plant (False: the baseline ECM splits the torque) [-]."""
-    stop_dwell_s: float = param(5.0, "s", low=0.0, high=30.0)
-    """Standing time at a stop sign before moving on (the ego sees no cross traffic; a human
-    would look left and right) [s]."""
+    stop_dwell_s: float = param(1.0, "s", low=0.0, high=30.0)
+    """Least standing time at a stop sign; after it the ego waits while the observation reports
+    cross traffic at the junction (``Observation.stop_cross_traffic``; SUMO's drivers stand
+    ``jmStopSignWait`` = 1 s by default) [s]."""
+    stop_dwell_blind_s: float = param(5.0, "s", low=0.0, high=30.0)
+    """Standing time at a stop sign when cross traffic is not observed (None): a 3 s dwell
+    still met a cross car once on route19 [s]."""
     stop_target_m: float = param(1.5, "m", low=0.0, high=5.0)
     """The stopping profile ends this far before a stop sign's line [m]."""
 
@@ -169,6 +173,7 @@ class EcoController:
         self.call_dt = st.mpc.control_period_s
         self.last_target: float | None = None
         self.hold_until = -math.inf
+        self.stop_x = -math.inf
 
     def _make_predictor(self, scenario, departure_index: int):
         from ecotai.predictor.base import make_predictor
@@ -288,7 +293,9 @@ class EcoController:
             self.served.add(pend)
             pend = None
             self.last_solve_t = -math.inf  # re-plan now that the stop is served
-            self.hold_until = obs.time_s + st.stop_dwell_s
+            blind = obs.stop_cross_traffic is None
+            self.hold_until = obs.time_s + (st.stop_dwell_blind_s if blind else st.stop_dwell_s)
+            self.stop_x = obs.position_m
         # stop signs already behind the ego are served by definition
         for s in self.route.stop_signs_m:
             if s < obs.position_m - 1.0:
@@ -336,6 +343,9 @@ class EcoController:
             if d < st.stop_approach_m:
                 b = st.problem.decel_max_mps2
                 target = min(target, max(0.0, math.sqrt(2 * b * max(d, 0.0)) - b * hold))
+        if (obs.stop_cross_traffic and obs.position_m < self.stop_x + 0.5
+                and obs.time_s >= self.hold_until - 1e-9):
+            self.hold_until = obs.time_s + hold  # still standing at the line: yield to cross traffic
         if obs.time_s < self.hold_until - 1e-9 and not fb:
             target, bsg = 0.0, None  # dwell at the stop sign
         if not fb:

@@ -38,7 +38,7 @@ from ecotai.sim import sumo as S
 from ecotai.sim.hooks import RunLog
 from ecotai.sim.monitors import Event, SafetyMonitor
 from ecotai.sim.network import RouteMap, build_network
-from ecotai.sim.sensors import VehicleState, observe, read_vehicle
+from ecotai.sim.sensors import VehicleState, cross_traffic, observe, read_vehicle, stop_sign_near
 
 INSERT_TIMEOUT_S = 120.0
 """Longest wait for SUMO to insert the ego after its departure time [s]."""
@@ -224,8 +224,10 @@ def _loop(ls, trip, controller, plant, st0, ego_noise, sumo_driven, mon, lead_mo
     tls = [(sig, rm.tls_ids[sig.id], rm.tls_link_index[sig.id]) for sig in scen.signals]
     while True:
         if k % n_ctrl == 0:
+            near = stop_sign_near(scen, st.position_m)
+            cross = None if near is None else cross_traffic(ls, near.id, S.EGO_ID)
             obs = observe(scen, t_now, position_m=st.position_m, speed_mps=st.speed_mps, accel_mps2=st.accel_mps2,
-                          soc=st.soc, lead=lead, satisfied_stops=mon.satisfied_stops)
+                          soc=st.soc, lead=lead, satisfied_stops=mon.satisfied_stops, cross=cross)
             w0 = time.perf_counter()
             cmd = controller.command(obs)
             if cmd.solve_ms is None:

@@ -74,9 +74,49 @@ def next_stop_sign(scen: Scenario, ego_front_m: float, satisfied: set[str]) -> f
     return None
 
 
+#: A moving cross-street vehicle closer than this to a stop-sign junction is cross traffic [m].
+CROSS_WATCH_M = 25.0
+#: Slower than this a cross vehicle counts as standing at its own stop line [m/s].
+CROSS_STANDING_MPS = 0.5
+
+
+def cross_traffic(ls, junction_id: str, ego_id: str, watch_m: float = CROSS_WATCH_M) -> bool:
+    """Whether a cross-street vehicle has the right of way at all-way stop ``junction_id``.
+
+    True when a vehicle other than the ego is inside the junction, or on a cross approach
+    (``<id>_sb_in``, ``<id>_nb_in``) within ``watch_m`` of it and either moving in, or standing
+    at its line for longer than the ego has stood at its own (first come, first served).
+    """
+    ego_wait = ls.vehicle.getWaitingTime(ego_id)
+    for edge in (f"{junction_id}_sb_in", f"{junction_id}_nb_in"):
+        try:
+            vids = ls.edge.getLastStepVehicleIDs(edge)
+        except ls.TraCIException:
+            continue
+        for vid in vids:
+            lane = ls.vehicle.getLaneID(vid)
+            if ls.lane.getLength(lane) - ls.vehicle.getLanePosition(vid) > watch_m:
+                continue
+            if (ls.vehicle.getSpeed(vid) > CROSS_STANDING_MPS
+                    or ls.vehicle.getWaitingTime(vid) > ego_wait):
+                return True
+    internal = f":{junction_id}_"
+    return any(vid != ego_id and ls.vehicle.getRoadID(vid).startswith(internal)
+               for vid in ls.vehicle.getIDList())
+
+
+def stop_sign_near(scen: Scenario, ego_front_m: float):
+    """The stop sign whose line is within the scenario's stop zone ahead of the front bumper
+    (whether or not the ego has stopped there yet), else None."""
+    for s in scen.stop_signs:
+        if -0.5 <= s.position_m - ego_front_m <= scen.stop_zone_m:
+            return s
+    return None
+
+
 def observe(scen: Scenario, t_s: float, *, position_m: float, speed_mps: float, accel_mps2: float, soc: float,
-            lead: VehicleState | None, satisfied_stops: set[str]) -> Observation:
-    """The :class:`Observation` of one control step."""
+            lead: VehicleState | None, satisfied_stops: set[str], cross: bool | None = None) -> Observation:
+    """The :class:`Observation` of one control step (``cross``: see ``Observation.stop_cross_traffic``)."""
     return Observation(
         time_s=t_s, position_m=position_m, speed_mps=speed_mps, accel_mps2=accel_mps2, soc=soc,
         lead=radar(position_m, lead, scen.radar_range_m),
@@ -84,4 +124,5 @@ def observe(scen: Scenario, t_s: float, *, position_m: float, speed_mps: float, 
         next_stop_sign_m=next_stop_sign(scen, position_m, satisfied_stops),
         speed_limit_mps=scen.speed_limit_at(position_m),
         grade=scen.grade_at(position_m),
+        stop_cross_traffic=cross,
     )
