@@ -18,7 +18,15 @@ solve well inside the 1 s control period):
 - t grid: 1 s steps over 100 s (101 points): the longest closed phase of
   route19 (red + yellow ≈ 52 s) plus the time to drive the horizon from
   standstill fits, so waiting at a red is always representable; 0.5 s steps
-  doubled the solve time.
+  doubled the solve time (median 180 ms) and, on route19 departures 0-4 with
+  the CV predictor, drove 2 s faster for 1.2 % more fuel (251.1 g / 561.8 s
+  against 248.3 g / 563.9 s). Time is interpolated linearly between grid
+  points and a node next to an infeasible one is infeasible, so each stage
+  upstream of a time limit (a green's end, the predicted lead) loses up to one
+  grid step: plans far in the horizon are conservative by up to ~1 s per stage
+  (they are re-solved every second; over a whole-route horizon this creep
+  makes the problem infeasible, which is why the long-term DP has no time
+  state).
 - v grid 0.5 m/s from 0 to the top speed limit (42 points), SoC 11 points,
   5 BSG levels, 27 velocity offsets: 25 × 42 × 11 × 101 ≈ 1.2 M states and
   135 controls each per solve (most cut by the comfort bounds).

@@ -56,8 +56,10 @@ class EcoSettings:
     """Fallback triggers and braking."""
     th_s: float = param(5.0, "s", low=0.1, high=60.0)
     """Predictor history length Th [s]."""
-    tp_s: float = param(5.0, "s", low=0.1, high=60.0)
-    """Predictor horizon Tp [s]; beyond it the last predicted speed is held."""
+    tp_s: float = param(10.0, "s", low=0.1, high=60.0)
+    """Predictor horizon Tp [s]; beyond it the last predicted speed is held. 10 s (the [5, 10]
+    GRU-ED): on route19 departures 0-4 eco + GRU-ED used 247.8 g against 249.5 g with
+    Tp = 5 s at the same travel time (the plan looks ~16 s ahead)."""
     lookahead_s: float = param(0.5, "s", low=0.0, high=5.0)
     """The target speed is the plan's speed this far ahead, at least one call period [s]."""
     stop_approach_m: float = param(10.0, "m", low=1.0, high=50.0)
