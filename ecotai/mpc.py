@@ -226,8 +226,8 @@ class ShortTermMpc:
               signals: list[SignalInfo], lead: LeadForecast | None,
               served_stops: tuple[int, ...]) -> tuple[ShortTermProblem, dict] | str | None:
         """The short-term problem at (x, v, soc, now); None when the route end is reached,
-        "blocked" when a stopped (predicted) lead leaves no stage to drive (``plan`` then
-        stops behind it kinematically).
+        "blocked" when a stopped (predicted) lead leaves no stage to drive, or when the ego has
+        crept past a closed signal's set-back boundary (``plan`` then stops kinematically).
 
         Returns (problem, meta) with meta = {k_global, t_offset_s, i0, soc0, ...}.
         """
@@ -240,6 +240,8 @@ class ShortTermMpc:
             return None
         nv = len(g.v_grid)
         standing = v_mps < ms.stopped_mps
+        if _crept_to_closed_line(x_m, now_s, signals, self.settings.stop_setback_m, ms.green_end_margin_s):
+            return "blocked"
         # snap to the boundary ahead when it is too close for a first stage
         if pos[k1] - x_m < ms.min_first_stage_m:
             t_off = 0.0 if standing else (pos[k1] - x_m) / max(v_mps, 0.1)
@@ -375,9 +377,9 @@ class ShortTermMpc:
     def _stop_plan(self, now_s: float, x_m: float, v_mps: float, soc: float,
                    signals: list[SignalInfo], lead: LeadForecast | None, served_stops: tuple[int, ...],
                    build_s: float) -> MpcPlan:
-        """The plan when a standing lead blocks the horizon: stand still, or brake at a
-        constant rate to stop ``d0 + gap_margin`` behind it (the spatial grid cannot place a
-        stop between its boundaries). Infeasible when that needs more than the first stage's
+        """The plan when a standing lead or a closed line just ahead blocks the horizon: stand
+        still, or brake at a constant rate to stop ``d0 + gap_margin`` behind the lead or before
+        the line (the spatial grid cannot place a stop between its boundaries). Infeasible when that needs more than the first stage's
         comfort deceleration (the safety layer brakes then). The BSG torque is left to the
         ECM (NaN: regenerative braking)."""
         ms, period = self.mpc, self.mpc.control_period_s
@@ -451,6 +453,21 @@ class ShortTermMpc:
                        lead_position_m=meta["lead_position_m"], cost_to_go=ctg)
 
 
+#: A stop after creeping past a signal's set-back boundary ends this far before the line [m].
+CREPT_STOP_M = 0.3
+
+
+def _crept_to_closed_line(x_m: float, now_s: float, signals: list[SignalInfo], setback_m: float,
+                          end_margin_s: float) -> bool:
+    """The ego is past a signal's set-back boundary but short of its line while the signal is
+    not green (the horizon would start at or beyond the line and lose the signal)."""
+    for sig in signals:
+        if sig.position_m - setback_m - 1e-6 <= x_m < sig.position_m and not any(
+                a <= now_s <= b - end_margin_s for a, b in sig.green_windows):
+            return True
+    return False
+
+
 def _stop_point_m(x_m: float, v_mps: float, now_s: float, lead: LeadForecast | None,
                   signals: list[SignalInfo], stop_boundaries_m, d_behind_m: float, setback_m: float) -> float:
     """Where a kinematic stop must end: ``d_behind_m`` behind the standing lead, or at the
@@ -458,7 +475,9 @@ def _stop_point_m(x_m: float, v_mps: float, now_s: float, lead: LeadForecast | N
     stop = math.inf if lead is None else lead.position_m - d_behind_m
     for sig in signals:
         line = sig.position_m - setback_m
-        if not x_m < line < stop:
+        if line <= x_m < sig.position_m:
+            line = max(x_m, sig.position_m - CREPT_STOP_M)  # crept past the set-back: the line itself
+        if not x_m <= line < stop:
             continue
         eta = now_s + 2 * (line - x_m) / max(v_mps, 0.1)
         if not any(a <= now_s and eta <= b for a, b in sig.green_windows):

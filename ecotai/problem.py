@@ -385,7 +385,7 @@ def vehicle_stage_model(params) -> StageModel:
     from ecotai.vehicle.quasistatic import quasi_static
 
     def model(v0, v1, dd, grade, bsg):
-        r = quasi_static(params, v0, v1, dd, grade, bsg)
+        r = quasi_static(params, v0, v1, dd, grade, bsg, blend=True)  # as the plant applies it
         return r.fuel_g, r.dt_s, r.dsoc, r.feasible
 
     def bsg_limits(v0, v1, dd, grade):

@@ -128,3 +128,44 @@ def test_stop_sign_yields_while_cross_traffic_has_the_right_of_way(vehicle):
     out = [c.command(_at_stop(t, t < 106.0)).target_speed_mps for t in ts]
     assert all(v == 0.0 for t, v in zip(ts, out, strict=True) if t < 106.0)
     assert out[-1] > 0.0
+
+
+class _Creeping:
+    """A predictor that always forecasts 1 m/s (like the GRU-ED's average start-up)."""
+
+    def predict(self, history):
+        return np.ones(100)
+
+
+def test_a_standing_lead_is_forecast_standing(vehicle):
+    st = dataclasses.replace(FAST, standing_lead_mps=0.5)
+    c = EcoController(predictor="gru", settings=st, vehicle=vehicle, predictor_obj=_Creeping())
+    c.reset(mini(), 0)
+
+    def obs(v_lead):
+        return Observation(time_s=5.0, position_m=100.0, speed_mps=5.0, accel_mps2=0.0, soc=0.55,
+                           lead=LeadObs(gap_m=30.0, speed_mps=v_lead, accel_mps2=0.0, position_m=130.0),
+                           signals=(), next_stop_sign_m=640.0, speed_limit_mps=13.4, grade=0.0)
+
+    assert np.all(c._forecast(obs(0.2)).pred_speed_mps == 0.0)
+    assert np.all(c._forecast(obs(3.0)).pred_speed_mps == 1.0)
+    off = EcoController(predictor="gru", settings=dataclasses.replace(FAST, standing_lead_mps=0.0),
+                        vehicle=vehicle, predictor_obj=_Creeping())
+    off.reset(mini(), 0)
+    assert np.all(off._forecast(obs(0.2)).pred_speed_mps == 1.0)
+
+
+def test_lead_signal_distance_is_from_the_map_within_the_leads_v2i_range(vehicle):
+    c = EcoController(predictor="cv", settings=FAST, vehicle=vehicle)
+    sc = dataclasses.replace(mini(), v2i_range_m=300.0)
+    c.reset(sc, 0)
+
+    def obs(x_ego, gap):
+        return Observation(time_s=5.0, position_m=x_ego, speed_mps=5.0, accel_mps2=0.0, soc=0.55,
+                           lead=LeadObs(gap_m=gap, speed_mps=5.0, accel_mps2=0.0, position_m=x_ego + gap),
+                           signals=(), next_stop_sign_m=640.0, speed_limit_mps=13.4, grade=0.0)
+
+    # the ego's V2I list is empty here; the lead is 100 m before the signal at 350 m
+    assert c._lead_signal_dist(obs(50.0, 200.0)) == pytest.approx(100.0)
+    assert c._lead_signal_dist(obs(0.0, 20.0)) == 500.0  # 330 m away: beyond V2I range
+    assert c._lead_signal_dist(obs(300.0, 100.0)) == 500.0  # past the last signal

@@ -191,3 +191,25 @@ def test_quasi_static_never_beats_the_best_bsfc(v0, v1, dd, grade):
         assert work <= best * float(r.fuel_g) * P.engine.fuel_lhv_mjpkg * 1e3 + 1e-6
     else:
         assert float(r.fuel_g) <= P.engine.start_fuel_g + 3.0 * float(r.dt_s)  # coasting: cut-off or idle
+
+
+def test_brake_blending_of_an_external_bsg_command():
+    """On overrun a weaker command is raised to the ECM's regen (less friction braking, no fuel);
+    a stronger one and traction commands stand. The plant applies the same rule."""
+    gen = -np.array([0.0, 20.0])
+    plain = quasi_static(P, 20.0, 15.0, 100.0, 0.0, gen)
+    blend = quasi_static(P, 20.0, 15.0, 100.0, 0.0, gen, blend=True)
+    regen = quasi_static(P, 20.0, 15.0, 100.0, 0.0, -40.0)  # a decel the BSG can fully recover
+    assert np.all(blend.fuel_g[:2] == 0) and np.all(blend.feasible[:2])
+    assert np.all(blend.dsoc[:2] > plain.dsoc[:2])
+    assert np.all(blend.brake_force_n[:2] > plain.brake_force_n[:2])
+    assert blend.dsoc[0] == pytest.approx(blend.dsoc[1]) and blend.dsoc[0] > regen.dsoc * 0.9
+    # traction (accelerating): unchanged
+    a0 = quasi_static(P, 10.0, 14.0, 60.0, 0.0, np.array([0.0, 30.0]))
+    a1 = quasi_static(P, 10.0, 14.0, 60.0, 0.0, np.array([0.0, 30.0]), blend=True)
+    assert np.array_equal(a0.fuel_g, a1.fuel_g) and np.array_equal(a0.dsoc, a1.dsoc)
+    # forward plant: a zero BSG command while braking still regenerates
+    ego = EgoVehicle(P)
+    ego.reset(speed_mps=20.0)
+    st = ego.step(19.2, 0.5, 0.0, bsg_torque_nm=0.0)
+    assert st.bsg_torque_nm < -1.0 and st.fuel_rate_gps == 0.0

@@ -60,6 +60,11 @@ class EcoSettings:
     """Predictor horizon Tp [s]; beyond it the last predicted speed is held. 10 s (the [5, 10]
     GRU-ED): on route19 departures 0-4 eco + GRU-ED used 247.8 g against 249.5 g with
     Tp = 5 s at the same travel time (the plan looks ~16 s ahead)."""
+    standing_lead_mps: float = param(0.5, "m/s", low=0.0, high=5.0)
+    """A measured lead slower than this is forecast to stand still (cv/ca/gru; 0 = off): when a
+    standing car starts is not in its history; the GRU-ED forecasts an average start-up (0 → ~2
+    m/s in 10 s) which, held beyond Tp, reads as a lead creeping away and made the ego creep up
+    and stop again (route19 0-4: 244.8 g with it vs 246.2 g without) [m/s]."""
     lookahead_s: float = param(0.5, "s", low=0.0, high=5.0)
     """The target speed is the plan's speed this far ahead, at least one call period [s]."""
     stop_approach_m: float = param(10.0, "m", low=1.0, high=50.0)
@@ -220,11 +225,15 @@ class EcoController:
 
     # ---------------------------------------------------------------- history
     def _lead_signal_dist(self, obs) -> float:
+        """The lead's distance to its next signal stop line, as in the training data: from the
+        map, when within V2I range of the *lead*, else NO_SIGNAL_DIST_M [m]. (The ego's own V2I
+        list would miss a signal the lead is near but the ego is not.)"""
         if obs.lead is None:
             return NO_SIGNAL_DIST_M
         xl = obs.position_m + obs.lead.gap_m
-        ahead = [s.position_m - xl for s in obs.signals if s.position_m > xl]
-        return float(min(min(ahead), NO_SIGNAL_DIST_M)) if ahead else NO_SIGNAL_DIST_M
+        ahead = [x - xl for x in self.route.signals_m if x > xl]
+        rng = float(getattr(self.scenario, "v2i_range_m", NO_SIGNAL_DIST_M))
+        return float(min(ahead)) if ahead and min(ahead) <= rng else NO_SIGNAL_DIST_M
 
     def observe(self, obs) -> None:
         """Record the lead features of an observation (call at 10 Hz for a true 10 Hz history)."""
@@ -260,7 +269,11 @@ class EcoController:
             if len(h) < self.n_hist:
                 pad = np.repeat(h[:1], self.n_hist - len(h), axis=0)
                 h = np.vstack([pad, h])
-            pred = self.pred.predict(h)
+            pred = np.asarray(self.pred.predict(h), float)
+            if obs.lead.speed_mps < self.settings.standing_lead_mps:
+                # a standing lead: when it starts is not in its own history (the GRU-ED predicts
+                # the average start-up, which held beyond Tp reads as a lead creeping away)
+                pred = np.zeros_like(pred)
         return LeadForecast(position_m=obs.position_m + obs.lead.gap_m, speed_mps=obs.lead.speed_mps,
                             pred_speed_mps=np.asarray(pred, float), pred_dt_s=HISTORY_DT_S)
 

@@ -76,6 +76,23 @@ def clip_bsg_torque(params: VehicleParams, d: Demand, soc, torque_nm) -> np.ndar
     return np.where(n_e > 0, np.minimum(np.maximum(t, -gen), mot), 0.0)
 
 
+def blend_regen(params: VehicleParams, d: Demand, soc, torque_nm) -> np.ndarray:
+    """Brake blending for an external BSG command (the MPC's): on a locked overrun a
+    non-motoring command generates at least the ECM's regenerative-braking torque, so the
+    friction brakes only take what the BSG cannot; a motoring command (the plan spending
+    charge, e.g. at the top of its SoC window) and everything off overrun stand as given [N m].
+
+    Without it a discrete DP level either under-generates (the brakes waste the rest) or
+    over-generates (the engine must fire to drive the BSG); no production ECM brakes with
+    friction while its generator has headroom.
+    """
+    t = np.asarray(torque_nm, dtype=float)
+    if not (params.bsg.enabled and params.ecm.regen):
+        return t
+    overrun = d.locked & (d.crank_torque_nm <= 0) & (t <= 0)
+    return np.where(overrun, np.minimum(t, BaselineEcm().split(params, d, soc)), t)
+
+
 class BaselineEcm:
     """The production-like rule-based ECM (the fuel-economy baseline)."""
 

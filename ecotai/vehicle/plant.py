@@ -12,7 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ecotai.vehicle import battery, bsg, engine, road_load, transmission
-from ecotai.vehicle.ecm import BaselineEcm, clip_bsg_torque
+from ecotai.vehicle.ecm import BaselineEcm, blend_regen, clip_bsg_torque
 from ecotai.vehicle.params import VehicleParams
 from ecotai.vehicle.powertrain import (
     Demand,
@@ -95,7 +95,7 @@ class ForwardPlant:
         if bsg_override is None:
             tb = ecm.split(self.params, d, self.soc)
         else:
-            tb = clip_bsg_torque(self.params, d, self.soc, bsg_override)
+            tb = blend_regen(self.params, d, self.soc, clip_bsg_torque(self.params, d, self.soc, bsg_override))
         return resolve(self.params, d, tb)
 
     def _choose_gear(self, force_n: float, ecm, bsg_override) -> tuple[Demand, Resolved]:

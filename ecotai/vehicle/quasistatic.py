@@ -108,17 +108,24 @@ def _evaluate(params: VehicleParams, v0, v1, dd, grade, policy: BsgPolicy, soc) 
         brake_force_n=out["brake"])
 
 
-def quasi_static(params: VehicleParams, v0_mps, v1_mps, dd_m, grade, bsg_torque_nm, soc=None) -> QuasiStaticResult:
+def quasi_static(params: VehicleParams, v0_mps, v1_mps, dd_m, grade, bsg_torque_nm, soc=None,
+                 blend: bool = False) -> QuasiStaticResult:
     """Evaluate segments v0 -> v1 over dd_m with a given crank BSG torque (+ assist, - generating).
 
     Broadcasts over all array arguments. BSG torque beyond the BSG/battery limits,
     engine torque beyond full load, and decelerations beyond the brakes are
     infeasible (``feasible`` False); while the engine is off (start-stop) the
-    BSG torque is 0. ``soc`` defaults to the ECM's target SoC.
+    BSG torque is 0. ``soc`` defaults to the ECM's target SoC. ``blend``: the
+    plant's brake blending of an external command (``ecm.blend_regen``) — on a
+    locked overrun at least the ECM's regenerative torque.
     """
     soc = params.ecm.soc_target if soc is None else soc
     v0, v1, dd, gr, sc, tb = np.broadcast_arrays(
         *(np.asarray(x, dtype=float) for x in (v0_mps, v1_mps, dd_m, grade, soc, bsg_torque_nm)))
+    if blend:
+        from ecotai.vehicle.ecm import blend_regen
+
+        return _evaluate(params, v0, v1, dd, gr, lambda d: blend_regen(params, d, sc, tb), sc)
     return _evaluate(params, v0, v1, dd, gr, lambda d: tb, sc)
 
 
