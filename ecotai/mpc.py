@@ -49,6 +49,7 @@ from ecotai.config import param
 from ecotai.kernels.problems import POLICY_WAIT, ShortTermProblem
 from ecotai.longterm import LongTermPlan
 from ecotai.mpc_rollout import rollout
+from ecotai.mpc_stop import crept_to_closed_line, stop_point_m
 from ecotai.problem import ProblemSettings, StageModel, StandstillModel, bsg_torques
 from ecotai.safety import GapParams
 
@@ -240,7 +241,7 @@ class ShortTermMpc:
             return None
         nv = len(g.v_grid)
         standing = v_mps < ms.stopped_mps
-        if _crept_to_closed_line(x_m, now_s, signals, self.settings.stop_setback_m, ms.green_end_margin_s):
+        if crept_to_closed_line(x_m, now_s, signals, self.settings.stop_setback_m, ms.green_end_margin_s):
             return "blocked"
         # snap to the boundary ahead when it is too close for a first stage
         if pos[k1] - x_m < ms.min_first_stage_m:
@@ -389,7 +390,7 @@ class ShortTermMpc:
         if v_mps < ms.stopped_mps:
             pos, tt, speed, ok = np.array([x_m, x_m]), np.array([now_s, now_s + period]), np.zeros(2), True
         else:
-            stop = _stop_point_m(x_m, v_mps, now_s, lead, signals, unserved,
+            stop = stop_point_m(x_m, v_mps, now_s, lead, signals, unserved,
                                  self.gap.d0_m + ms.gap_margin_m, self.settings.stop_setback_m)
             d = stop - x_m
             decel = v_mps * v_mps / (2 * d) if d > 0 else math.inf
@@ -451,41 +452,6 @@ class ShortTermMpc:
                        solve_ms=(t2 - t1) * 1e3, build_ms=(t1 - t0) * 1e3, cost=out["cost"],
                        waits=out["waits"], lead_time_s=meta["lead_time_s"],
                        lead_position_m=meta["lead_position_m"], cost_to_go=ctg)
-
-
-#: A stop after creeping past a signal's set-back boundary ends this far before the line [m].
-CREPT_STOP_M = 0.3
-
-
-def _crept_to_closed_line(x_m: float, now_s: float, signals: list[SignalInfo], setback_m: float,
-                          end_margin_s: float) -> bool:
-    """The ego is past a signal's set-back boundary but short of its line while the signal is
-    not green (the horizon would start at or beyond the line and lose the signal)."""
-    for sig in signals:
-        if sig.position_m - setback_m - 1e-6 <= x_m < sig.position_m and not any(
-                a <= now_s <= b - end_margin_s for a, b in sig.green_windows):
-            return True
-    return False
-
-
-def _stop_point_m(x_m: float, v_mps: float, now_s: float, lead: LeadForecast | None,
-                  signals: list[SignalInfo], stop_boundaries_m, d_behind_m: float, setback_m: float) -> float:
-    """Where a kinematic stop must end: ``d_behind_m`` behind the standing lead, or at the
-    first red signal line (less ``setback_m``) or unserved stop boundary on the way [m]."""
-    stop = math.inf if lead is None else lead.position_m - d_behind_m
-    for sig in signals:
-        line = sig.position_m - setback_m
-        if line <= x_m < sig.position_m:
-            line = max(x_m, sig.position_m - CREPT_STOP_M)  # crept past the set-back: the line itself
-        if not x_m <= line < stop:
-            continue
-        eta = now_s + 2 * (line - x_m) / max(v_mps, 0.1)
-        if not any(a <= now_s and eta <= b for a, b in sig.green_windows):
-            stop = line
-    for xs in stop_boundaries_m:
-        if x_m < xs < stop:
-            stop = xs
-    return stop
 
 
 def _boundary_of(rg, x_m: float) -> int | None:

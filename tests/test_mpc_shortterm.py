@@ -10,7 +10,8 @@ import pytest
 from ecotai.kernels import reference as kref
 
 from ecotai.longterm import plan_longterm
-from ecotai.mpc import LeadForecast, MpcSettings, ShortTermMpc, SignalInfo, _stop_point_m
+from ecotai.mpc import LeadForecast, MpcSettings, ShortTermMpc, SignalInfo
+from ecotai.mpc_stop import stop_point_m
 from ecotai.problem import (
     ProblemSettings,
     RouteData,
@@ -118,10 +119,10 @@ def test_slow_approach_to_a_standing_lead_stops_behind_it(mpc):
     # a red line (or an unserved stop) before the lead ends the stop there instead
     red = SignalInfo(300.0, ((200.0, 240.0),))
     lead2 = LeadForecast(position_m=310.0, speed_mps=0.0, pred_speed_mps=np.zeros(50))
-    assert _stop_point_m(295.0, 2.0, 50.0, lead2, [red], [], 6.0, 2.0) == 298.0
+    assert stop_point_m(295.0, 2.0, 50.0, lead2, [red], [], 6.0, 2.0) == 298.0
     green = SignalInfo(300.0, ((0.0, 240.0),))
-    assert _stop_point_m(295.0, 2.0, 50.0, lead2, [green], [], 6.0, 2.0) == 304.0
-    assert _stop_point_m(295.0, 2.0, 50.0, lead2, [green], [301.0], 6.0, 2.0) == 301.0
+    assert stop_point_m(295.0, 2.0, 50.0, lead2, [green], [], 6.0, 2.0) == 304.0
+    assert stop_point_m(295.0, 2.0, 50.0, lead2, [green], [301.0], 6.0, 2.0) == 301.0
 
 
 def test_stop_sign_is_a_stop_unless_served(mpc):
