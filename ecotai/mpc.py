@@ -24,9 +24,9 @@ solve well inside the 1 s control period):
   points and a node next to an infeasible one is infeasible, so each stage
   upstream of a time limit (a green's end, the predicted lead) loses up to one
   grid step: plans far in the horizon are conservative by up to ~1 s per stage
-  (they are re-solved every second; over a whole-route horizon this creep
-  makes the problem infeasible, which is why the long-term DP has no time
-  state).
+  (they are re-solved every second). Over a whole-route horizon (691
+  stages, 700 s grid, route19) the creep made the problem infeasible from
+  the start; the long-term DP has no time state.
 - v grid 0.5 m/s from 0 to the top speed limit (42 points), SoC 11 points,
   5 BSG levels, 27 velocity offsets: 25 × 42 × 11 × 101 ≈ 1.2 M states and
   135 controls each per solve (most cut by the comfort bounds).
@@ -380,9 +380,9 @@ class ShortTermMpc:
                    build_s: float) -> MpcPlan:
         """The plan when a standing lead or a closed line just ahead blocks the horizon: stand
         still, or brake at a constant rate to stop ``d0 + gap_margin`` behind the lead or before
-        the line (the spatial grid cannot place a stop between its boundaries). Infeasible when that needs more than the first stage's
-        comfort deceleration (the safety layer brakes then). The BSG torque is left to the
-        ECM (NaN: regenerative braking)."""
+        the line (the spatial grid cannot place a stop between its boundaries). Infeasible when
+        that needs more than the first stage's comfort deceleration (the safety layer brakes
+        then). The BSG torque is left to the ECM (NaN: regenerative braking)."""
         ms, period = self.mpc, self.mpc.control_period_s
         rg = self.lt.route_grid
         vmax0 = rg.v_max_index(self.lt.grids, served=served_stops)

@@ -85,9 +85,10 @@ class Observation:
     """Road grade at the ego's position [-]."""
     stop_cross_traffic: bool | None = None
     """Near the next stop line (within the scenario's stop zone): True while a cross-street
-    vehicle is inside that junction or within ``cross_watch_m`` of it on a cross approach (it has
-    or takes the right of way), False when the cross street is clear; None when not observed
-    (far from a stop line, or a loop without cross traffic)."""
+    vehicle has the right of way at that all-way stop — inside the junction, moving in within
+    ``ecotai.sim.sensors.CROSS_WATCH_M`` of it, or standing at its own line longer than the ego —
+    False when the cross street is clear; None when not observed (far from a stop line, or a
+    loop without cross traffic)."""
 
 
 @dataclass(frozen=True)
