@@ -384,12 +384,11 @@ class ShortTermMpc:
         that needs more than the first stage's comfort deceleration (the safety layer brakes
         then). The BSG torque is left to the ECM (NaN: regenerative braking)."""
         ms, period = self.mpc, self.mpc.control_period_s
-        rg = self.lt.route_grid
-        vmax0 = rg.v_max_index(self.lt.grids, served=served_stops)
-        unserved = [float(p) for p, vm in zip(rg.boundary_position_m, vmax0, strict=True) if vm == 0]
         if v_mps < ms.stopped_mps:
             pos, tt, speed, ok = np.array([x_m, x_m]), np.array([now_s, now_s + period]), np.zeros(2), True
         else:
+            rg = self.lt.route_grid
+            unserved = [float(rg.boundary_position_m[k]) for k in rg.stop_boundaries if k not in served_stops]
             stop = stop_point_m(x_m, v_mps, now_s, lead, signals, unserved,
                                  self.gap.d0_m + ms.gap_margin_m, self.settings.stop_setback_m)
             d = stop - x_m

@@ -19,6 +19,7 @@ import numpy as np
 
 from ecotai.vehicle import battery, road_load, transmission
 from ecotai.vehicle import engine as engine_mod
+from ecotai.vehicle.ecm import BaselineEcm, blend_regen
 from ecotai.vehicle.params import VehicleParams
 from ecotai.vehicle.powertrain import (
     Demand,
@@ -122,17 +123,12 @@ def quasi_static(params: VehicleParams, v0_mps, v1_mps, dd_m, grade, bsg_torque_
     soc = params.ecm.soc_target if soc is None else soc
     v0, v1, dd, gr, sc, tb = np.broadcast_arrays(
         *(np.asarray(x, dtype=float) for x in (v0_mps, v1_mps, dd_m, grade, soc, bsg_torque_nm)))
-    if blend:
-        from ecotai.vehicle.ecm import blend_regen
-
-        return _evaluate(params, v0, v1, dd, gr, lambda d: blend_regen(params, d, sc, tb), sc)
-    return _evaluate(params, v0, v1, dd, gr, lambda d: tb, sc)
+    policy = (lambda d: blend_regen(params, d, sc, tb)) if blend else (lambda d: tb)
+    return _evaluate(params, v0, v1, dd, gr, policy, sc)
 
 
 def quasi_static_ecm(params: VehicleParams, v0_mps, v1_mps, dd_m, grade, soc=None, ecm=None) -> QuasiStaticResult:
     """Like ``quasi_static`` but with the BSG torque chosen by an ECM (default: the baseline rules)."""
-    from ecotai.vehicle.ecm import BaselineEcm
-
     ecm = BaselineEcm() if ecm is None else ecm
     soc_v = params.ecm.soc_target if soc is None else soc
     soc_a = np.asarray(soc_v, dtype=float)
