@@ -169,3 +169,40 @@ def test_lead_signal_distance_is_from_the_map_within_the_leads_v2i_range(vehicle
     assert c._lead_signal_dist(obs(50.0, 200.0)) == pytest.approx(100.0)
     assert c._lead_signal_dist(obs(0.0, 20.0)) == 500.0  # 330 m away: beyond V2I range
     assert c._lead_signal_dist(obs(300.0, 100.0)) == 500.0  # past the last signal
+
+
+class _Recording(EcoController):
+    """Keeps every command's target speed and whether a solve happened on that call."""
+
+    def reset(self, scenario, departure_index):
+        super().reset(scenario, departure_index)
+        self.log = []
+
+    def command(self, obs):
+        cmd = super().command(obs)
+        self.log.append((obs.time_s, cmd.target_speed_mps, cmd.solve_ms is not None, cmd.fallback))
+        return cmd
+
+
+def _replan_steps(settings, vehicle):
+    c = _Recording(predictor="cv", settings=settings, vehicle=vehicle, solve_period_s=1.0)
+    r = run_loop(mini(20.0), c, vehicle, lead=True, lead_start_m=25.0, call_period_s=0.1, t_end_s=200.0)
+    assert math.isfinite(r.travel_time_s) and r.red_violations == 0 and r.stop_violations == 0
+    log = c.log
+    # change of the target's per-call step on the call of a re-plan (outside fallbacks and
+    # standstill): Δa·(lookahead − call period) without the fade, ~0 with it
+    out = []
+    for a, b, c_ in zip(log, log[1:], log[2:]):
+        if c_[2] and not (a[3] or b[3] or c_[3]) and min(a[1], b[1], c_[1]) > 1.0:
+            out.append(abs((c_[1] - b[1]) - (b[1] - a[1])))
+    return np.asarray(out)
+
+
+def test_replans_do_not_step_the_target(vehicle):
+    # lookahead 0.5 s at 10 Hz calls: a changed first-stage acceleration Δa steps the target by
+    # Δa * 0.4 m/s in one 0.1 s call unless the step is faded out over replan_blend_s
+    on = _replan_steps(FAST, vehicle)
+    off = _replan_steps(dataclasses.replace(FAST, replan_blend_s=0.0), vehicle)
+    assert len(on) > 20 and len(off) > 20
+    assert off.max() > 0.2  # without the fade: a re-plan changes the commanded accel by > 2 m/s^2
+    assert on.max() < 0.25 * off.max()

@@ -67,6 +67,11 @@ class EcoSettings:
     and stop again (route19 0-4: 244.8 g with it vs 246.2 g without) [m/s]."""
     lookahead_s: float = param(0.5, "s", low=0.0, high=5.0)
     """The target speed is the plan's speed this far ahead, at least one call period [s]."""
+    replan_blend_s: float = param(1.0, "s", low=0.0, high=10.0)
+    """Bumpless re-plan: a new plan's target differs from the one the old plan would have given
+    (its first-stage acceleration changed, times the lookahead); that step is faded out
+    linearly over this time instead of being commanded at once (0 = off). Stepping it made
+    the PI driver brake at 4 m/s² for 0.1 s after most re-plans, beyond the BSG's regen [s]."""
     stop_approach_m: float = param(10.0, "m", low=1.0, high=50.0)
     """Within this distance of an unserved stop line the speed is capped by a stopping profile [m]."""
     command_bsg: bool = param(True)
@@ -179,6 +184,9 @@ class EcoController:
         self.last_call_t = -math.inf
         self.call_dt = st.mpc.control_period_s
         self.last_target: float | None = None
+        self.last_target_rate = 0.0
+        self.blend_offset = 0.0
+        self.blend_t = -math.inf
         self.hold_until = -math.inf
         self.stop_x = -math.inf
 
@@ -348,6 +356,7 @@ class EcoController:
                 target, bsg = min(obs.speed_mps, obs.speed_limit_mps), None
             else:
                 target = self.plan.speed_at(obs.time_s + max(st.lookahead_s, hold))
+                target = self._bumpless(obs.time_s, target, solve_ms is not None, hold)
                 bsg = self.plan.bsg_at(obs.time_s) if st.command_bsg else None
                 if target < st.mpc.stopped_mps and obs.speed_mps < st.mpc.stopped_mps:
                     bsg = None  # standing: leave start-stop to the ECM
@@ -370,9 +379,29 @@ class EcoController:
             down = st.problem.decel_max_mps2 * 2.0 * hold
             target = min(max(target, prev - down), max(prev, obs.speed_mps) + up)
         target = float(max(target, 0.0))
+        if self.last_target is not None:
+            self.last_target_rate = (target - self.last_target) / hold
         self.last_target = target
         return Command(target_speed_mps=target, bsg_torque_nm=bsg, fallback=fb,
                        solve_ms=solve_ms, plan=plan_dict)
+
+    def _bumpless(self, t: float, target: float, replanned: bool, hold: float) -> float:
+        """The plan's target plus a fading offset that keeps the target continuous across a
+        re-plan: at a re-plan the offset is the old target extrapolated by its rate minus the
+        new plan's target; it decays linearly to 0 over ``replan_blend_s``, in equal steps from
+        the re-plan's own call on [m/s]."""
+        tau = self.settings.replan_blend_s
+        if tau <= 0 or self.last_target is None:
+            return target
+        if replanned:
+            expected = self.last_target + self.last_target_rate * hold
+            self.blend_offset = expected - target
+            self.blend_t = t - hold  # this call already takes the first of the fade's steps
+        w = 1.0 - (t - self.blend_t) / tau
+        if w <= 0:
+            self.blend_offset = 0.0
+            return target
+        return target + self.blend_offset * w
 
     def _plan_dict(self, p: MpcPlan) -> dict:
         d = {"position_m": p.position_m, "time_s": p.time_s, "speed_mps": p.speed_mps, "soc": p.soc}
