@@ -28,7 +28,7 @@ DEFAULT_RUNS: tuple[tuple[str, str | None], ...] = (
 STEP_S = 0.1
 #: Columns of the comparison table / CSV, in order.
 COLUMNS = ("controller", "predictor", "departure", "fuel_g", "travel_time_s", "fuel_saving_pct",
-           "time_change_pct", "soc_start", "soc_end", "fuel_soc_corrected_g", "corrected_saving_pct", "min_gap_m", "min_gap_moving_m", "collisions",
+           "time_change_pct", "speed_end_mps", "soc_start", "soc_end", "fuel_soc_corrected_g", "corrected_saving_pct", "min_gap_m", "min_gap_moving_m", "collisions",
            "red_light_violations", "stop_sign_violations", "fallbacks", "fallback_time_s",
            "mpc_solve_ms_median", "mpc_solve_ms_p95", "status")
 TRACE_KEYS = ("time_s", "ego_position_m", "ego_speed_mps", "lead_position_m", "lead_speed_mps", "gap_m")
@@ -231,7 +231,8 @@ def averages(rows: list[dict]) -> list[dict]:
     for (c, p), rs in groups.items():
         ok = [r for r in rs if "fuel_g" in r]
         a = {"controller": c, "predictor": p, "runs": len(ok), "departures": [r["departure"] for r in ok]}
-        for k in ("fuel_g", "travel_time_s", "soc_start", "soc_end", "fuel_soc_corrected_g", "mpc_solve_ms_median",
+        for k in ("fuel_g", "travel_time_s", "speed_end_mps", "soc_start", "soc_end", "fuel_soc_corrected_g",
+                  "mpc_solve_ms_median",
                   "mpc_solve_ms_p95", "fallback_time_s"):
             a[k] = _mean(r.get(k) for r in ok)
         for k in ("collisions", "red_light_violations", "stop_sign_violations", "fallbacks"):
@@ -262,12 +263,13 @@ def _fmt(v, nd: int = 1) -> str:
 
 def table_text(avgs: list[dict]) -> str:
     """The averages as a fixed-width table (the paper's Table 2 extended)."""
-    head = ("controller", "fuel [g]", "time [s]", "saving [%]", "time [%]", "SoC end", "SoC-corr [%]",
+    head = ("controller", "fuel [g]", "time [s]", "saving [%]", "time [%]", "v end [m/s]", "SoC end", "SoC-corr [%]",
             "min gap [m]", "coll", "red", "stop", "fallbacks", "solve med [ms]", "solve p95 [ms]")
     lines = ["  ".join(f"{h:>12s}" if i else f"{h:<12s}" for i, h in enumerate(head))]
     for a in avgs:
         vals = (label(a["controller"], a["predictor"]), _fmt(a["fuel_g"]), _fmt(a["travel_time_s"]),
-                _fmt(a["fuel_saving_pct"]), _fmt(a["time_change_pct"]), _fmt(a["soc_end"], 3),
+                _fmt(a["fuel_saving_pct"]), _fmt(a["time_change_pct"]), _fmt(a.get("speed_end_mps")),
+                _fmt(a["soc_end"], 3),
                 _fmt(a["corrected_saving_pct"]), _fmt(a["min_gap_m"], 2), _fmt(a["collisions"]), _fmt(a["red_light_violations"]),
                 _fmt(a["stop_sign_violations"]), _fmt(a["fallbacks"]), _fmt(a["mpc_solve_ms_median"]),
                 _fmt(a["mpc_solve_ms_p95"]))

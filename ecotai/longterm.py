@@ -5,7 +5,10 @@ line), grade — and the powertrain's quasi-static view, a backward DP over the
 whole route (Δd ≈ 10 m, ~700 stages over the 7 km route) gives the value
 function J_LT[k, v, SoC]: the optimal γ·fuel + (1−γ)·time from boundary k to
 the route's end, with the charge-sustaining terminal constraint SoC_end ≥
-SoC_start (+inf below). J_LT is the terminal cost of every short-term
+SoC_start (+inf below). The road goes on past the end, so J at the end is the
+cost-to-go over a short exit that must end near its speed limit
+(``exit_terminal_cost``): a plan cannot bank kinetic energy by coasting out of
+the route. J_LT is the terminal cost of every short-term
 problem (approximate DP). Signals are not part of it: their timing is only
 known within V2I range, so they enter the short-term problem.
 """
@@ -39,15 +42,64 @@ def charge_sustaining_terminal(grids: Grids, soc_start: float, v_max_index_end: 
     return term
 
 
+def exit_route(route: RouteData, length_m: float) -> RouteData:
+    """The road past the route's end: ``length_m`` at the last segment's limit and grade."""
+    _, _, limit, grade = route.segments[-1]
+    return RouteData(length_m=length_m, segments=((0.0, length_m, limit, grade),))
+
+
+def _fastest_reachable(route_grid: RouteGrid, grids: Grids, tables: ProfileTables,
+                       vmax: np.ndarray) -> int:
+    """Highest velocity index the stage tables reach at the last boundary from standstill at
+    the first (a coarse grid may not climb to the limit within its stages)."""
+    reach = np.zeros(len(grids.v_grid), dtype=bool)
+    reach[0] = True
+    for k, p in enumerate(route_grid.stage_profile):
+        ok = np.isfinite(tables.stage_cost[p]).any(axis=-1) & reach[:, None]  # [nv, no]
+        nxt = np.zeros_like(reach)
+        i, o = np.nonzero(ok)
+        j = i + int(grids.offset_min) + o
+        j = j[(j >= 0) & (j <= int(vmax[k + 1]))]
+        nxt[j] = True
+        reach = nxt
+    return int(np.max(np.nonzero(reach)[0])) if reach.any() else 0
+
+
+def exit_terminal_cost(route: RouteData, model: StageModel, settings: ProblemSettings,
+                       grids: Grids, soc_start: float, solve) -> np.ndarray | None:
+    """Terminal cost [nv, ns] at the route's end: the optimal γ·fuel + (1−γ)·time over the exit
+    (``exit_route``) to its end within one velocity step of the exit's speed cap (or of the
+    fastest speed the grid reaches there from standstill, if lower) with SoC ≥ soc_start; None (the plain charge-sustaining terminal) when ``settings.exit_length_m`` is 0.
+
+    solve: callable(LongTermProblem) -> (J, policy), the same solver as the route's.
+    """
+    if settings.exit_length_m <= 0:
+        return None
+    ex = build_route_grid(exit_route(route, settings.exit_length_m), settings)
+    tables = stage_tables(model, grids, settings, ex.profile_length_m, ex.profile_grade)
+    vmax = ex.v_max_index(grids)
+    top = min(int(vmax[-1]), _fastest_reachable(ex, grids, tables, vmax))
+    term = charge_sustaining_terminal(grids, soc_start, int(vmax[-1]))
+    term[: max(top - 1, 0)] = np.inf
+    problem = build_longterm_problem(ex, grids, tables, soc_start, terminal_cost=term)
+    J, _ = solve(problem)
+    return np.asarray(J, float)[0]
+
+
 def build_longterm_problem(route_grid: RouteGrid, grids: Grids, tables: ProfileTables,
-                           soc_start: float) -> LongTermProblem:
-    """Assemble the long-term kernel problem from a route grid and its profile tables."""
+                           soc_start: float, terminal_cost: np.ndarray | None = None) -> LongTermProblem:
+    """Assemble the long-term kernel problem from a route grid and its profile tables;
+    ``terminal_cost`` [nv, ns] replaces the charge-sustaining terminal's zeros (speeds above
+    the end's cap and SoC below the start stay +inf: the route itself is charge-sustaining)."""
     vmax = route_grid.v_max_index(grids)
+    term = charge_sustaining_terminal(grids, soc_start, int(vmax[-1]))
+    if terminal_cost is not None:
+        term = np.where(np.isfinite(term), np.asarray(terminal_cost, float), np.inf)
     return LongTermProblem(
         v_grid=grids.v_grid, soc_grid=grids.soc_grid, offset_min=int(grids.offset_min),
         stage_cost=tables.stage_cost, stage_dsoc=tables.stage_dsoc,
         stage_profile=route_grid.stage_profile.astype(np.int32), v_max_index=vmax,
-        terminal_cost=charge_sustaining_terminal(grids, soc_start, int(vmax[-1])),
+        terminal_cost=term,
         stage_dt=tables.stage_dt, boundary_position_m=route_grid.boundary_position_m)
 
 
@@ -75,7 +127,7 @@ class LongTermPlan:
     """[N, nv, ns] int32 o·nu+u, −1 infeasible."""
     soc_start: float
     solve_s: float
-    """Wall time of the backward sweep [s]."""
+    """Wall time of the backward sweeps (exit and route) [s]."""
 
     def terminal_cost(self, k: int) -> np.ndarray:
         """J_LT at route boundary k, as the terminal cost [nv, ns] of a short-term problem."""
@@ -134,13 +186,17 @@ def plan_longterm(route: RouteData, model: StageModel, settings: ProblemSettings
     grids = make_grids(settings, v_top, soc_start, soc_bounds, bsg_limits_nm,
                        float(np.max(rg.stage_length_m)))
     tables = stage_tables(model, grids, settings, rg.profile_length_m, rg.profile_grade)
-    problem = build_longterm_problem(rg, grids, tables, soc_start)
-    t0 = time.perf_counter()
-    if solver is None:
-        J, pol = _solve_kernels(problem, backend)
-    else:
+
+    def solve(problem):
+        if solver is None:
+            return _solve_kernels(problem, backend)
         sol = solver(problem)
-        J, pol = sol.J, sol.policy
+        return sol.J, sol.policy
+
+    t0 = time.perf_counter()
+    term = exit_terminal_cost(route, model, settings, grids, soc_start, solve)
+    problem = build_longterm_problem(rg, grids, tables, soc_start, terminal_cost=term)
+    J, pol = solve(problem)
     solve_s = time.perf_counter() - t0
     return LongTermPlan(route=route, route_grid=rg, grids=grids, tables=tables, problem=problem,
                         J=np.asarray(J, float), policy=np.asarray(pol), soc_start=soc_start,

@@ -159,3 +159,39 @@ def test_route_from_scenario_matches_route19():
     assert len(r.signals_m) == len(sc.signals) and len(r.stop_signs_m) == len(sc.stop_signs)
     assert r.speed_limit_at(4500.0) == pytest.approx(sc.speed_limit_at(4500.0))
     assert r.grade_at(4500.0) == pytest.approx(sc.grade_at(4500.0))
+
+
+def test_exit_terminal_cost_leaves_the_route_near_its_speed_limit(vehicle):
+    import dataclasses
+
+    from ecotai.longterm import exit_route
+    from ecotai.problem import build_route_grid as brg
+
+    model = vehicle_stage_model(vehicle)
+    route = RouteData(length_m=400.0, segments=((0.0, 200.0, 15.0, 0.0), (200.0, 400.0, 12.0, 0.02)),
+                      stop_signs_m=(30.0,))
+    plans = {}
+    for L in (0.0, 150.0):
+        s = dataclasses.replace(SMALL, exit_length_m=L)
+        plans[L] = plan_longterm(route, model, s, 0.55, vehicle_soc_bounds(vehicle),
+                                 vehicle_bsg_limits_nm(vehicle), solver=kref.solve_longterm)
+    free, ex = plans[0.0], plans[150.0]
+    cap = ex.grids.v_grid[ex.route_grid.v_max_index(ex.grids)[-1]]
+    v_free = free.greedy_profile()["speed_mps"][-1]
+    v_exit = ex.greedy_profile()["speed_mps"][-1]
+    assert v_free < cap - 2.0  # a free end speed: the plan coasts out of the route
+    assert v_exit > v_free
+    # the terminal cost is the exit's own DP (independent solver), cap within one step at its end
+    s = dataclasses.replace(SMALL, exit_length_m=150.0)
+    eg = brg(exit_route(route, 150.0), s)
+    tab = stage_tables(model, ex.grids, s, eg.profile_length_m, eg.profile_grade)
+    term = np.where(ex.grids.soc_grid[None, :] >= 0.55 - 1e-9, 0.0, np.inf) * np.ones((len(ex.grids.v_grid), 1))
+    vm = int(eg.v_max_index(ex.grids)[-1])
+    term[:vm - 1] = np.inf
+    term[vm + 1:] = np.inf
+    J_exit, _ = indep_longterm(ex.grids.v_grid, ex.grids.soc_grid, tab.stage_cost, tab.stage_dsoc,
+                               eg.stage_profile, eg.v_max_index(ex.grids), term, ex.grids.offset_min)
+    J_exit[0][:, ex.grids.soc_grid < 0.55 - 1e-9] = np.inf  # the route itself is charge-sustaining
+    fin = np.isfinite(ex.J[-1])
+    assert fin.any() and np.array_equal(fin, np.isfinite(J_exit[0]))
+    assert np.allclose(ex.J[-1][fin], J_exit[0][fin], rtol=1e-9)

@@ -345,6 +345,7 @@ def _summary(scen, controller, dep, trip, st0, st, ego_start, info, mon, lead_mo
         "fuel_g": float(fuel), "travel_time_s": float(travel), "distance_m": float(dist),
         "fuel_l_per_100km": float(fuel / 745.0 / (dist / 1e5)) if dist > 0 else None,
         "soc_start": float(st0.soc) if st0 else None, "soc_end": float(st.soc) if st else None,
+        "speed_end_mps": float(st.speed_mps) if st else None,
         "collisions": mon.count("collision"), "red_light_violations": mon.count("red_light"),
         "stop_sign_violations": mon.count("stop_sign"),
         "min_gap_m": _fin(mon.min_gap_m), "min_time_headway_s": _fin(mon.min_time_headway_s),
