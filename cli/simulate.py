@@ -21,7 +21,7 @@ SUMMARY_LINES = (
     ("fuel_g", "fuel", "g", "{:.1f}"), ("travel_time_s", "travel time", "s", "{:.1f}"),
     ("distance_m", "distance", "m", "{:.0f}"), ("fuel_l_per_100km", "fuel", "L/100 km", "{:.2f}"),
     ("soc_start", "SoC start", "", "{:.3f}"), ("soc_end", "SoC end", "", "{:.3f}"),
-    ("collisions", "collisions", "", "{}"), ("red_light_violations", "red-light violations", "", "{}"),
+    ("speed_end_mps", "speed at the end", "m/s", "{:.1f}"), ("collisions", "collisions", "", "{}"), ("red_light_violations", "red-light violations", "", "{}"),
     ("stop_sign_violations", "stop-sign violations", "", "{}"), ("min_gap_m", "min gap", "m", "{:.2f}"),
     ("min_time_headway_s", "min time headway", "s", "{:.2f}"), ("fallbacks", "fallbacks", "", "{}"),
     ("mpc_solve_ms_median", "MPC solve median", "ms", "{:.1f}"), ("mpc_solve_ms_p95", "MPC solve p95", "ms", "{:.1f}"),

@@ -192,7 +192,7 @@ def _replan_steps(settings, vehicle):
     # change of the target's per-call step on the call of a re-plan (outside fallbacks and
     # standstill): Δa·(lookahead − call period) without the fade, ~0 with it
     out = []
-    for a, b, c_ in zip(log, log[1:], log[2:]):
+    for a, b, c_ in zip(log, log[1:], log[2:], strict=False):
         if c_[2] and not (a[3] or b[3] or c_[3]) and min(a[1], b[1], c_[1]) > 1.0:
             out.append(abs((c_[1] - b[1]) - (b[1] - a[1])))
     return np.asarray(out)
