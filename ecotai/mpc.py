@@ -401,6 +401,18 @@ class ShortTermMpc:
                        speed_mps=speed, soc=np.array([soc, soc]), bsg_torque_nm=np.full(2, np.nan),
                        solve_ms=0.0, build_ms=build_s * 1e3, cost=float("nan"), waits=0)
 
+    def _stands_behind(self, x_m: float, v_mps: float, lead: LeadForecast | None) -> bool:
+        """Standing within one stage (plus d0 + margin) of the lead: if the DP then has no plan,
+        standing one more period is one. The grid snaps a standing ego onto the boundary
+        ahead, which can lie inside the safe gap to a lead that waits at a red but is forecast
+        to move (an oracle), so no plan starts there; on route19 departure 2 that was 19 of
+        eco + oracle's 20 fallback periods."""
+        ms = self.mpc
+        if lead is None or v_mps >= ms.stopped_mps:
+            return False
+        near = self.gap.d0_m + ms.gap_margin_m + self.settings.dd_m + ms.min_first_stage_m
+        return lead.position_m - x_m < near
+
     # ----------------------------------------------------------------- solving
     def solve_problem(self, prob: ShortTermProblem):
         """Backward sweep with the configured backend: (J, backend name)."""
@@ -432,6 +444,9 @@ class ShortTermMpc:
         J, _ = self.solve_problem(prob)
         t2 = time.perf_counter()
         out = rollout(prob, J, meta["i0"], meta["soc0"], 0.0, meta["stage_bsg_nm"])
+        if not out["feasible"] and self._stands_behind(x_m, v_mps, lead):
+            return self._stop_plan(now_s, x_m, v_mps, soc, signals, lead, served_stops,
+                                   time.perf_counter() - t0)
         s_idx = int(np.argmin(np.abs(prob.soc_grid - meta["soc0"])))
         ctg = np.array(J[:, :, s_idx, 0], dtype=np.float32)
         ctg[~np.isfinite(ctg)] = np.nan

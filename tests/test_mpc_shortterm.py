@@ -102,6 +102,29 @@ def test_stopped_lead_close_ahead_holds_the_ego(mpc):
     assert not plan.feasible
 
 
+@pytest.mark.parametrize("gap", [6.5, 8.0])
+def test_standing_behind_a_lead_that_will_start_stands(mpc, gap):
+    """Standing 3 m short of boundary 110 behind a waiting lead forecast to start in 3 s:
+    the snapped start lies inside the safe gap, so the DP has no plan; standing one more
+    period is the plan (it was a fallback)."""
+    t = np.arange(1, 601) * 0.1
+    lead = LeadForecast(position_m=107.0 + gap, speed_mps=0.0,
+                        pred_speed_mps=np.clip(1.5 * (t - 3.0), 0.0, 12.0))
+    built = mpc.build(50.0, 107.0, 0.0, 0.55, [], lead, ())
+    J, _ = mpc.solve_problem(built[0])
+    from ecotai.mpc import rollout
+
+    assert not rollout(built[0], J, built[1]["i0"], built[1]["soc0"], 0.0,
+                       built[1]["stage_bsg_nm"])["feasible"]
+    plan = mpc.plan(50.0, 107.0, 0.0, 0.55, [], lead)
+    assert plan.feasible and np.all(plan.speed_mps == 0.0)
+    assert plan.time_s[-1] - 50.0 == pytest.approx(MS.control_period_s)
+    # far enough behind, the DP's own plan drives off
+    lead_far = dataclasses.replace(lead, position_m=120.0)
+    plan = mpc.plan(50.0, 107.0, 0.0, 0.55, [], lead_far)
+    assert plan.feasible and plan.speed_mps.max() > 1.0
+
+
 def test_slow_approach_to_a_standing_lead_stops_behind_it(mpc):
     """Closer to a standing lead than one stage: a constant-deceleration stop d0 + margin
     behind it, the BSG left to the ECM (was an infeasible plan and a fallback)."""
