@@ -402,13 +402,15 @@ class ShortTermMpc:
                        solve_ms=0.0, build_ms=build_s * 1e3, cost=float("nan"), waits=0)
 
     def _stands_behind(self, x_m: float, v_mps: float, lead: LeadForecast | None) -> bool:
-        """Standing within one stage (plus d0 + margin) of the lead: if the DP then has no plan,
-        standing one more period is one. The grid snaps a standing ego onto the boundary
-        ahead, which can lie inside the safe gap to a lead that waits at a red but is forecast
-        to move (an oracle), so no plan starts there; on route19 departure 2 that was 19 of
-        eco + oracle's 20 fallback periods."""
+        """Within one stage (plus d0 + margin) of the lead while the ego or the measured lead
+        stands: if the DP then has no plan, the kinematic stop plan (stand one more period, or
+        brake at a constant rate to d0 + margin behind the lead's present position) is one —
+        safe whatever the lead does next. The grid snaps the ego onto a boundary ahead, which
+        can lie inside the safe gap to a lead that waits at a red but is forecast to move (an
+        oracle), so no plan starts there; on route19 departure 2 that was 19 of eco + oracle's
+        20 fallback periods while standing, 5 more of the remaining periods while creeping."""
         ms = self.mpc
-        if lead is None or v_mps >= ms.stopped_mps:
+        if lead is None or (v_mps >= ms.stopped_mps and lead.speed_mps >= ms.stopped_lead_mps):
             return False
         near = self.gap.d0_m + ms.gap_margin_m + self.settings.dd_m + ms.min_first_stage_m
         return lead.position_m - x_m < near

@@ -119,6 +119,15 @@ def test_standing_behind_a_lead_that_will_start_stands(mpc, gap):
     plan = mpc.plan(50.0, 107.0, 0.0, 0.55, [], lead)
     assert plan.feasible and np.all(plan.speed_mps == 0.0)
     assert plan.time_s[-1] - 50.0 == pytest.approx(MS.control_period_s)
+    # creeping up at 3.5 m/s to the same waiting lead 13 m ahead: a constant-deceleration stop
+    creep = dataclasses.replace(lead, position_m=117.0)
+    built = mpc.build(50.0, 104.0, 3.5, 0.55, [], creep, ())
+    J, _ = mpc.solve_problem(built[0])
+    assert not rollout(built[0], J, built[1]["i0"], built[1]["soc0"], 0.0,
+                       built[1]["stage_bsg_nm"])["feasible"]
+    plan = mpc.plan(50.0, 104.0, 3.5, 0.55, [], creep)
+    assert plan.feasible and plan.speed_mps[-1] == 0.0
+    assert plan.position_m[-1] == pytest.approx(117.0 - GAP.d0_m - MS.gap_margin_m)
     # far enough behind, the DP's own plan drives off
     lead_far = dataclasses.replace(lead, position_m=120.0)
     plan = mpc.plan(50.0, 107.0, 0.0, 0.55, [], lead_far)
