@@ -69,7 +69,8 @@ def exit_terminal_cost(route: RouteData, model: StageModel, settings: ProblemSet
                        grids: Grids, soc_start: float, solve) -> np.ndarray | None:
     """Terminal cost [nv, ns] at the route's end: the optimal γ·fuel + (1−γ)·time over the exit
     (``exit_route``) to its end within one velocity step of the exit's speed cap (or of the
-    fastest speed the grid reaches there from standstill, if lower) with SoC ≥ soc_start; None (the plain charge-sustaining terminal) when ``settings.exit_length_m`` is 0.
+    fastest speed the grid reaches there from standstill, if lower) with SoC ≥ soc_start;
+    None (the plain charge-sustaining terminal) when ``settings.exit_length_m`` is 0.
 
     solve: callable(LongTermProblem) -> (J, policy), the same solver as the route's.
     """

@@ -77,13 +77,13 @@ class ProblemSettings:
     speed_margin_mps: float = param(0.0, "m/s", low=0.0, high=5.0)
     """Planned speeds stay this far below the speed limit [m/s]."""
     stop_setback_m: float = param(2.0, "m", low=0.0, high=10.0)
+    """Stop-line boundaries sit this far before the painted line (tracking margin) [m]."""
     exit_length_m: float = param(200.0, "m", low=0.0, high=5000.0)
     """The road goes on past the route's end: the long-term terminal cost is the cost-to-go over
     an exit this long (the last segment's limit and grade) that ends within one velocity step
     of that limit, charge-sustaining. 0 = any admissible end speed is free — the plan then
     coasts out of the route and banks kinetic energy no trip is charged for (route19 eco+gru
     departure 0 ended at 4 m/s where the human driver ended at 15 m/s) [m]."""
-    """Stop-line boundaries sit this far before the painted line (tracking margin) [m]."""
 
     def validate(self, source: str) -> None:
         if self.min_stage_m >= self.dd_m:
