@@ -147,6 +147,17 @@ class MpcPlan:
         vk = np.repeat(self.speed_mps, 2)
         return float(np.interp(t_abs_s, tk, vk))
 
+    def mean_speed(self, t0_abs_s: float, t1_abs_s: float) -> float:
+        """Time mean of the planned speed over [t0, t1] (exact for the piecewise-linear
+        profile; before the plan's start its first speed, after its end its last) [m/s]."""
+        if not t1_abs_s > t0_abs_s:
+            return self.speed_at(t0_abs_s)
+        tk = np.column_stack([self.time_s, self.depart_s]).reshape(-1)
+        inner = tk[(tk > t0_abs_s) & (tk < t1_abs_s)]
+        ts = np.concatenate([[t0_abs_s], inner, [t1_abs_s]])
+        vs = np.interp(ts, tk, np.repeat(self.speed_mps, 2))
+        return float(np.sum(0.5 * (vs[1:] + vs[:-1]) * np.diff(ts)) / (t1_abs_s - t0_abs_s))
+
     def bsg_at(self, t_abs_s: float) -> float | None:
         """BSG torque of the stage being driven at absolute time t [N m]; None while the plan
         stands at a boundary (the ECM's start-stop keeps the engine off) or leaves the split

@@ -201,8 +201,11 @@ def _replan_steps(settings, vehicle):
 def test_replans_do_not_step_the_target(vehicle):
     # lookahead 0.5 s at 10 Hz calls: a changed first-stage acceleration Δa steps the target by
     # Δa * 0.4 m/s in one 0.1 s call unless the step is faded out over replan_blend_s
-    on = _replan_steps(FAST, vehicle)
-    off = _replan_steps(dataclasses.replace(FAST, replan_blend_s=0.0), vehicle)
+    # (the plan's own speed as the target: the mean over target_window_s bends the target's
+    # rate between re-plans too)
+    plain = dataclasses.replace(FAST, target_window_s=0.0)
+    on = _replan_steps(plain, vehicle)
+    off = _replan_steps(dataclasses.replace(plain, replan_blend_s=0.0), vehicle)
     assert len(on) > 20 and len(off) > 20
     assert off.max() > 0.2  # without the fade: a re-plan changes the commanded accel by > 2 m/s^2
     assert on.max() < 0.25 * off.max()

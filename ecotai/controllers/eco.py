@@ -5,10 +5,11 @@ Every control period: the short-term DP over the next N_H stages with the
 green windows of the signals in V2I range, stop signs not yet served, the gap
 constraint to the lead's predicted position (predictor ``cv|ca|gru|oracle``)
 and J_LT as terminal cost. Between solves the stored plan is followed (the
-target speed is the plan's speed ``lookahead_s`` ahead, the BSG torque that of
-the stage being driven). The safety layer takes over when the DP has no
-feasible plan or the measured gap falls below a hard minimum; each fallback
-step is an event, counted in ``fallbacks``.
+target speed is the plan's mean speed over ``target_window_s`` centred
+``lookahead_s`` ahead, the BSG torque that of the stage being driven). The
+safety layer takes over when the DP has no feasible plan or the measured gap
+falls below a hard minimum; each fallback step is an event, counted in
+``fallbacks``.
 
 The lead feature history {speed, acceleration, distance to the lead's next
 signal (500 m when none is known within V2I range)} is kept at 10 Hz.
@@ -67,6 +68,13 @@ class EcoSettings:
     and stop again (route19 0-4: 244.8 g with it vs 246.2 g without) [m/s]."""
     lookahead_s: float = param(0.5, "s", low=0.0, high=5.0)
     """The target speed is the plan's speed this far ahead, at least one call period [s]."""
+    target_window_s: float = param(4.0, "s", low=0.0, high=10.0)
+    """The target is the plan's mean speed over a window this long centred ``lookahead_s``
+    ahead (0 = the plan's speed there). The grid's smallest speed step (0.5 m/s over a 10 m
+    stage: ≥ 0.75 m/s² at 15 m/s) makes a plan decelerate in steps — a fuelled cruise stage,
+    a braking stage beyond the regen, a cruise stage; the window's mean is the gentle
+    deceleration the steps approximate (fuel cut, regen). route19 0-4 eco + GRU-ED: 0 s
+    243.1 g, 2 s 240.7 g, 4 s 239.6 g, 6 s 242.8 g, travel time within 1.2 s [s]."""
     replan_blend_s: float = param(1.0, "s", low=0.0, high=10.0)
     """Bumpless re-plan: a new plan's target differs from the one the old plan would have given
     (its first-stage acceleration changed, times the lookahead); that step is faded out
@@ -355,7 +363,9 @@ class EcoController:
             if self.plan is None:  # at the route's end: hold the speed
                 target, bsg = min(obs.speed_mps, obs.speed_limit_mps), None
             else:
-                target = self.plan.speed_at(obs.time_s + max(st.lookahead_s, hold))
+                tc = obs.time_s + max(st.lookahead_s, hold)
+                w = 0.5 * st.target_window_s
+                target = self.plan.mean_speed(tc - w, tc + w) if w > 0 else self.plan.speed_at(tc)
                 target = self._bumpless(obs.time_s, target, solve_ms is not None, hold)
                 bsg = self.plan.bsg_at(obs.time_s) if st.command_bsg else None
                 if target < st.mpc.stopped_mps and obs.speed_mps < st.mpc.stopped_mps:
