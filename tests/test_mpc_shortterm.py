@@ -193,3 +193,47 @@ def test_horizon_follows_settings(mpc):
     ms2 = dataclasses.replace(MS, horizon_stages=5)
     m2 = ShortTermMpc(mpc.lt, mpc.model, lambda d: (0.0, 0.0), PS, ms2, GAP)
     assert m2.build(0.0, 123.0, 10.0, 0.55, [], None, ())[0].n_stages == 5
+
+
+def _staircase_plan():
+    """17 → 13 m/s in 0.5 m/s steps: each step a 10 m braking stage, then a 10 m cruise stage."""
+    from ecotai.mpc import MpcPlan
+
+    v = [17.0]
+    for _ in range(8):
+        v += [v[-1] - 0.5, v[-1] - 0.5]
+    v = np.asarray(v)
+    dt = 2 * 10.0 / (v[1:] + v[:-1])
+    t = np.concatenate([[100.0], 100.0 + np.cumsum(dt)])
+    n = len(v)
+    return MpcPlan(feasible=True, position_m=10.0 * np.arange(n), time_s=t, depart_s=t.copy(),
+                   speed_mps=v, soc=np.full(n, 0.55), bsg_torque_nm=np.zeros(n), solve_ms=0.0,
+                   build_ms=0.0, cost=0.0)
+
+
+def test_mean_speed_is_the_exact_time_mean_of_the_plan():
+    plan = _staircase_plan()
+    for t0, t1 in ((100.0, 104.0), (99.0, 101.3), (103.7, 112.0), (105.2, 105.9)):
+        ts = np.linspace(t0, t1, 200001)
+        dense = np.mean([plan.speed_at(t) for t in ts[::1000]])  # coarse sanity
+        fine = np.trapezoid(np.interp(ts, np.column_stack([plan.time_s, plan.depart_s]).reshape(-1),
+                                      np.repeat(plan.speed_mps, 2)), ts) / (t1 - t0)
+        assert plan.mean_speed(t0, t1) == pytest.approx(fine, abs=1e-9)
+        assert plan.mean_speed(t0, t1) == pytest.approx(dense, abs=0.02)
+    assert plan.mean_speed(90.0, 95.0) == 17.0  # before the plan: its first speed
+    assert plan.mean_speed(200.0, 210.0) == 13.0  # after its end: its last
+    assert plan.mean_speed(101.0, 101.0) == plan.speed_at(101.0)
+
+
+def test_a_window_mean_turns_a_staircase_into_a_gentle_deceleration():
+    """The plan brakes at ~0.8 m/s^2 in every other stage; a 4 s window's mean decelerates
+    at about the staircase's average rate, never at the step rate."""
+    plan = _staircase_plan()
+    ts = np.arange(102.5, plan.time_s[-1] - 2.5, 0.1)
+    step_rate = np.diff([plan.speed_at(t) for t in ts]) / 0.1
+    mean_rate = np.diff([plan.mean_speed(t - 2.0, t + 2.0) for t in ts]) / 0.1
+    average = (13.0 - 17.0) / (plan.time_s[-1] - plan.time_s[0])
+    assert step_rate.min() < -0.75
+    assert mean_rate.min() > 0.6 * step_rate.min()
+    assert mean_rate.max() < 1e-9
+    assert np.median(mean_rate) == pytest.approx(average, rel=0.35)
