@@ -141,10 +141,14 @@ class MpcPlan:
     """Cost-to-go slice J[boundary, velocity] at the start SoC and horizon time 0 (NaN where
     infeasible), for ``ecotai simulate --log-dp``."""
 
+    def _knots(self) -> tuple[np.ndarray, np.ndarray]:
+        """(time, speed) knots of the piecewise-linear speed profile: arrival and departure at
+        every boundary (equal unless the plan waits there)."""
+        return np.column_stack([self.time_s, self.depart_s]).reshape(-1), np.repeat(self.speed_mps, 2)
+
     def speed_at(self, t_abs_s: float) -> float:
         """Planned speed at absolute time t (linear in time within a stage: constant accel)."""
-        tk = np.column_stack([self.time_s, self.depart_s]).reshape(-1)
-        vk = np.repeat(self.speed_mps, 2)
+        tk, vk = self._knots()
         return float(np.interp(t_abs_s, tk, vk))
 
     def mean_speed(self, t0_abs_s: float, t1_abs_s: float) -> float:
@@ -152,10 +156,9 @@ class MpcPlan:
         profile; before the plan's start its first speed, after its end its last) [m/s]."""
         if not t1_abs_s > t0_abs_s:
             return self.speed_at(t0_abs_s)
-        tk = np.column_stack([self.time_s, self.depart_s]).reshape(-1)
-        inner = tk[(tk > t0_abs_s) & (tk < t1_abs_s)]
-        ts = np.concatenate([[t0_abs_s], inner, [t1_abs_s]])
-        vs = np.interp(ts, tk, np.repeat(self.speed_mps, 2))
+        tk, vk = self._knots()
+        ts = np.concatenate([[t0_abs_s], tk[(tk > t0_abs_s) & (tk < t1_abs_s)], [t1_abs_s]])
+        vs = np.interp(ts, tk, vk)
         return float(np.sum(0.5 * (vs[1:] + vs[:-1]) * np.diff(ts)) / (t1_abs_s - t0_abs_s))
 
     def bsg_at(self, t_abs_s: float) -> float | None:

@@ -67,14 +67,16 @@ class EcoSettings:
     m/s in 10 s) which, held beyond Tp, reads as a lead creeping away and made the ego creep up
     and stop again (route19 0-4: 244.8 g with it vs 246.2 g without) [m/s]."""
     lookahead_s: float = param(0.5, "s", low=0.0, high=5.0)
-    """The target speed is the plan's speed this far ahead, at least one call period [s]."""
+    """The target is taken this far ahead in the plan (the centre of ``target_window_s``), at
+    least one call period [s]."""
     target_window_s: float = param(4.0, "s", low=0.0, high=10.0)
     """The target is the plan's mean speed over a window this long centred ``lookahead_s``
     ahead (0 = the plan's speed there). The grid's smallest speed step (0.5 m/s over a 10 m
     stage: ≥ 0.75 m/s² at 15 m/s) makes a plan decelerate in steps — a fuelled cruise stage,
     a braking stage beyond the regen, a cruise stage; the window's mean is the gentle
     deceleration the steps approximate (fuel cut, regen). route19 0-4 eco + GRU-ED: 0 s
-    243.1 g, 2 s 240.7 g, 4 s 239.6 g, 6 s 242.8 g, travel time within 1.2 s [s]."""
+    243.1 g; with a 21-point sampled mean 2 s 240.7 g, 4 s 239.6 g, 6 s 242.8 g; 4 s with
+    this exact mean 240.1 g; travel time within 1.2 s of each other [s]."""
     replan_blend_s: float = param(1.0, "s", low=0.0, high=10.0)
     """Bumpless re-plan: a new plan's target differs from the one the old plan would have given
     (its first-stage acceleration changed, times the lookahead); that step is faded out
