@@ -268,7 +268,7 @@ def table_text(avgs: list[dict]) -> str:
     lines = ["  ".join(f"{h:>12s}" if i else f"{h:<12s}" for i, h in enumerate(head))]
     for a in avgs:
         vals = (label(a["controller"], a["predictor"]), _fmt(a["fuel_g"]), _fmt(a["travel_time_s"]),
-                _fmt(a["fuel_saving_pct"]), _fmt(a["time_change_pct"]), _fmt(a.get("speed_end_mps")),
+                _fmt(a["fuel_saving_pct"]), _fmt(a["time_change_pct"]), _fmt(a["speed_end_mps"]),
                 _fmt(a["soc_end"], 3),
                 _fmt(a["corrected_saving_pct"]), _fmt(a["min_gap_m"], 2), _fmt(a["collisions"]), _fmt(a["red_light_violations"]),
                 _fmt(a["stop_sign_violations"]), _fmt(a["fallbacks"]), _fmt(a["mpc_solve_ms_median"]),
