@@ -52,10 +52,11 @@ def cycle(name: str, no_bsg: bool, vehicle_path: Path | None, dt_s: float, soc_s
 
         path = Path(record) if record else recordings_dir() / f"cycle_{cyc.name}.rrd"
         rec = Recorder(path)
-        rec.static_json("run/settings", {"command": "cycle", "cycle": cyc.name, "bsg": params.bsg.enabled,
-                                         "vehicle": str(vehicle_path or "default"), "dt_s": dt_s,
-                                         "vehicle_name": params.name})
     try:
+        if rec is not None:
+            rec.static_json("run/settings", {"command": "cycle", "cycle": cyc.name, "bsg": params.bsg.enabled,
+                                             "vehicle": str(vehicle_path or "default"), "dt_s": dt_s,
+                                             "vehicle_name": params.name})
         run = run_cycle(params, cyc, dt_s=dt_s, soc_start=soc_start, progress=True, recorder=rec)
         s = dict(run.summary)
         if rec is not None:

@@ -104,10 +104,11 @@ def soc_corrected_fuel_g(params, fuel_g: float, soc_start: float, soc_end: float
     """
     bat = params.battery
     from ecotai.vehicle.battery import ocv_v
+    from ecotai.vehicle.bsg import NOMINAL_EFFICIENCY
 
     soc_mid = 0.5 * (soc_start + soc_end)
     e_j = (soc_start - soc_end) * bat.capacity_c * float(ocv_v(bat, soc_mid))
-    eta_chain = mean_engine_eff * 0.85
+    eta_chain = mean_engine_eff * NOMINAL_EFFICIENCY
     return fuel_g + e_j / (eta_chain * params.engine.fuel_lhv_mjpkg * 1e6) * 1e3
 
 

@@ -195,3 +195,30 @@ def test_exit_terminal_cost_leaves_the_route_near_its_speed_limit(vehicle):
     fin = np.isfinite(ex.J[-1])
     assert fin.any() and np.array_equal(fin, np.isfinite(J_exit[0]))
     assert np.allclose(ex.J[-1][fin], J_exit[0][fin], rtol=1e-9)
+
+
+@pytest.mark.parametrize("length_m, accel_max", [(20.0, 1.5), (50.0, 0.5), (200.0, 1.5)])
+def test_fastest_reachable_is_the_kinematic_climb_from_standstill(vehicle, length_m, accel_max):
+    """The exit's end cap is lowered to what the grid reaches from standstill: stage by stage
+    v_next = the highest grid speed with (v_next² − v²) / (2 Δd) <= accel_max (the powertrain
+    is not the limit at these accelerations), never above the cap."""
+    import dataclasses
+
+    from ecotai.longterm import _fastest_reachable, exit_route
+
+    s = dataclasses.replace(ProblemSettings(), accel_max_mps2=accel_max)
+    route = RouteData(length_m=400.0, segments=((0.0, 400.0, 15.0, 0.0),))
+    eg = build_route_grid(exit_route(route, length_m), s)
+    grids = make_grids(s, 15.0, 0.55, vehicle_soc_bounds(vehicle), vehicle_bsg_limits_nm(vehicle),
+                       float(np.max(eg.profile_length_m)))
+    tab = stage_tables(vehicle_stage_model(vehicle), grids, s, eg.profile_length_m, eg.profile_grade)
+    vmax = eg.v_max_index(grids)
+    got = _fastest_reachable(eg, grids, tab, vmax)
+    v, dv = 0.0, s.dv_mps
+    for k, L in enumerate(np.diff(eg.boundary_position_m)):
+        v = min(np.floor(np.sqrt(v**2 + 2 * accel_max * L) / dv + 1e-9) * dv, grids.v_grid[vmax[k + 1]])
+    assert grids.v_grid[got] == pytest.approx(v)
+    if length_m == 20.0:
+        assert grids.v_grid[got] == pytest.approx(7.0)  # 0 -> 5.0 -> 7.0 m/s in two 10 m stages
+    if length_m == 200.0:
+        assert got == vmax[-1]  # a long exit climbs to the cap

@@ -13,6 +13,11 @@ import numpy as np
 from ecotai.vehicle.engine import RPM_TO_RADPS
 from ecotai.vehicle.params import Bsg
 
+#: Nominal crank <-> battery efficiency of the BSG path for energy bookkeeping where no operating
+#: point is known (the SoC correction of fuel, the ECM's torque equivalent of the auxiliary load);
+#: the loss model below gives 0.86-0.92 from 20 N m at the crank up, 0.5-0.8 below 10 N m [-].
+NOMINAL_EFFICIENCY = 0.85
+
 
 def shaft_torque_limit_nm(bsg: Bsg, engine_rpm, motoring: bool) -> np.ndarray:
     """Peak BSG shaft torque at engine speed ``engine_rpm`` (torque and power limit) [N m]."""

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ecotai.vehicle.bsg import NOMINAL_EFFICIENCY
 from ecotai.vehicle.engine import RPM_TO_RADPS
 from ecotai.vehicle.params import VehicleParams
 from ecotai.vehicle.powertrain import Demand, aux_battery_power_w
@@ -115,7 +116,7 @@ class BaselineEcm:
         assist = np.where(soc > params.battery.soc_min + p.assist_soc_margin,
                           np.maximum(t_dem - assist_thr, 0.0), 0.0)
         # 3. charge sustaining (load-point shift, or mild assist above target).
-        aux_eq = aux_battery_power_w(params) / (0.85 * w)
+        aux_eq = aux_battery_power_w(params) / (NOMINAL_EFFICIENCY * w)
         cs = p.charge_gain_nm * (p.soc_target - soc) + aux_eq
         cs = np.minimum(np.maximum(cs, -p.max_charge_torque_nm), p.max_charge_torque_nm)
         head = np.maximum(p.charge_max_load * d.full_load_nm - t_dem, 0.0)
