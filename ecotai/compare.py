@@ -232,8 +232,7 @@ def averages(rows: list[dict]) -> list[dict]:
         ok = [r for r in rs if "fuel_g" in r]
         a = {"controller": c, "predictor": p, "runs": len(ok), "departures": [r["departure"] for r in ok]}
         for k in ("fuel_g", "travel_time_s", "speed_end_mps", "soc_start", "soc_end", "fuel_soc_corrected_g",
-                  "mpc_solve_ms_median",
-                  "mpc_solve_ms_p95", "fallback_time_s"):
+                  "mpc_solve_ms_median", "mpc_solve_ms_p95", "fallback_time_s"):
             a[k] = _mean(r.get(k) for r in ok)
         for k in ("collisions", "red_light_violations", "stop_sign_violations", "fallbacks"):
             a[k] = int(sum(r.get(k) or 0 for r in ok))
@@ -269,9 +268,8 @@ def table_text(avgs: list[dict]) -> str:
     for a in avgs:
         vals = (label(a["controller"], a["predictor"]), _fmt(a["fuel_g"]), _fmt(a["travel_time_s"]),
                 _fmt(a["fuel_saving_pct"]), _fmt(a["time_change_pct"]), _fmt(a["speed_end_mps"]),
-                _fmt(a["soc_end"], 3),
-                _fmt(a["corrected_saving_pct"]), _fmt(a["min_gap_m"], 2), _fmt(a["collisions"]), _fmt(a["red_light_violations"]),
-                _fmt(a["stop_sign_violations"]), _fmt(a["fallbacks"]), _fmt(a["mpc_solve_ms_median"]),
+                _fmt(a["soc_end"], 3), _fmt(a["corrected_saving_pct"]), _fmt(a["min_gap_m"], 2),
+                _fmt(a["collisions"]), _fmt(a["red_light_violations"]), _fmt(a["stop_sign_violations"]), _fmt(a["fallbacks"]), _fmt(a["mpc_solve_ms_median"]),
                 _fmt(a["mpc_solve_ms_p95"]))
         lines.append("  ".join(f"{v:>12s}" if i else f"{v:<12s}" for i, v in enumerate(vals)))
     return "\n".join(lines)

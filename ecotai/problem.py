@@ -48,8 +48,8 @@ class ProblemSettings:
     gamma: float = param(0.8, "-", low=0.0, high=1.0)
     """Weight of fuel against time: stage cost = γ·fuel_g + (1−γ)·dt_s [-]. On route19
     departures 0-4 (eco + GRU-ED against the human baseline, final controller): 0.8 saved
-    12.4 % fuel at +2.8 % travel time, 0.85 13.5 % at +3.5 %; 0.9 (an earlier controller)
-    took +10.9 % travel time (greens missed)."""
+    12.4 % fuel at +2.8 % travel time, 0.85 13.5 % at +3.5 %, 0.9 14.0 % at +7.3 % (a green
+    missed on every departure)."""
     dv_mps: float = param(0.5, "m/s", low=0.05, high=5.0)
     """Velocity grid spacing [m/s]; the grid runs from 0 to the route's top speed limit."""
     ns: int = param(11, "-", low=2, high=401)

@@ -250,8 +250,7 @@ class EcoController:
             return NO_SIGNAL_DIST_M
         xl = obs.position_m + obs.lead.gap_m
         ahead = [x - xl for x in self.route.signals_m if x > xl]
-        rng = float(getattr(self.scenario, "v2i_range_m", NO_SIGNAL_DIST_M))
-        return float(min(ahead)) if ahead and min(ahead) <= rng else NO_SIGNAL_DIST_M
+        return float(min(ahead)) if ahead and min(ahead) <= self.scenario.v2i_range_m else NO_SIGNAL_DIST_M
 
     def observe(self, obs) -> None:
         """Record the lead features of an observation (call at 10 Hz for a true 10 Hz history)."""
@@ -293,7 +292,7 @@ class EcoController:
                 # the average start-up, which held beyond Tp reads as a lead creeping away)
                 pred = np.zeros_like(pred)
         return LeadForecast(position_m=obs.position_m + obs.lead.gap_m, speed_mps=obs.lead.speed_mps,
-                            pred_speed_mps=np.asarray(pred, float), pred_dt_s=HISTORY_DT_S)
+                            pred_speed_mps=pred, pred_dt_s=HISTORY_DT_S)
 
     # ---------------------------------------------------------------- control
     def _pending_stop(self, obs) -> float | None:

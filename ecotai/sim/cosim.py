@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from ecotai import spat
+from ecotai.cycles import fuel_l_per_100km
 from ecotai.errors import EcotaiError
 from ecotai.scenario import Scenario
 from ecotai.sim import sumo as S
@@ -171,7 +172,8 @@ def run_simulation(scenario: Scenario, controller, departure_index: int = 0, rec
         if bar is not None:
             bar.close()
         shutil.rmtree(work, ignore_errors=True)
-    summary = _summary(scenario, controller, departure_index, trip, st0, st, ego_start, info, mon, lead_mon, tr)
+    summary = _summary(scenario, controller, departure_index, trip, st0, st, ego_start, info, mon, lead_mon, tr,
+                       plant.params)
     log.finish(summary, mon.events + lead_mon.events)
     return SimResult(summary=summary, trace={k: np.asarray(v, dtype=float) for k, v in tr.items()},
                      events=mon.events + lead_mon.events)
@@ -330,7 +332,7 @@ def _fin(x: float) -> float | None:
     return None if x is None or not math.isfinite(x) else float(x)
 
 
-def _summary(scen, controller, dep, trip, st0, st, ego_start, info, mon, lead_mon, tr) -> dict[str, Any]:
+def _summary(scen, controller, dep, trip, st0, st, ego_start, info, mon, lead_mon, tr, params) -> dict[str, Any]:
     t_end = info.get("t_end", math.nan)
     solve = np.asarray(info["solve_ms"], dtype=float)
     dist = (st.position_m - st0.position_m) if st is not None and st0 is not None else 0.0
@@ -343,7 +345,7 @@ def _summary(scen, controller, dep, trip, st0, st, ego_start, info, mon, lead_mo
         "departure": dep, "depart_time_s": trip.t_dep, "ego_start_time_s": ego_start, "arrive_time_s": t_end,
         "status": info["status"], "completed": info["status"] == "arrived",
         "fuel_g": float(fuel), "travel_time_s": float(travel), "distance_m": float(dist),
-        "fuel_l_per_100km": float(fuel / 745.0 / (dist / 1e5)) if dist > 0 else None,
+        "fuel_l_per_100km": float(fuel_l_per_100km(params, fuel, dist)) if dist > 0 else None,
         "soc_start": float(st0.soc) if st0 else None, "soc_end": float(st.soc) if st else None,
         "speed_end_mps": float(st.speed_mps) if st else None,
         "collisions": mon.count("collision"), "red_light_violations": mon.count("red_light"),
