@@ -1,6 +1,6 @@
 """EPA drive cycles (UDDS, HWFET, US06) and running the forward plant over them.
 
-Cycles are read from the shared reference data (``cycles/<name>.csv``, 1 Hz,
+Cycles are shipped in the package (``ecotai/data/cycles/<name>.csv``, 1 Hz,
 columns ``cycSecs`` [s], ``cycMps`` [m/s], ``cycGrade`` [-]). ``run_cycle``
 drives ``EgoVehicle`` over a cycle at ``dt_s`` (default 0.1 s) with the PI
 driver aiming at the cycle speed one step ahead.
@@ -11,12 +11,12 @@ from __future__ import annotations
 import csv
 import math
 from dataclasses import dataclass, field
+from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
 from ecotai.errors import EcotaiError
-from ecotai.paths import shared_data_dir
 
 CYCLES = ("udds", "hwfet", "us06")
 #: Miles per US gallon per L/100 km: mpg = MPG_PER_INV_L100KM / (L/100 km).
@@ -52,7 +52,7 @@ def load_cycle(name: str) -> Cycle:
     key = name.strip().lower()
     if key not in CYCLES:
         raise EcotaiError(f"unknown cycle {name!r} (allowed: {', '.join(CYCLES)})")
-    path = shared_data_dir() / "cycles" / f"{key}.csv"
+    path = Path(str(resources.files("ecotai") / "data" / "cycles" / f"{key}.csv"))
     if not path.is_file():
         raise EcotaiError(f"cycle file not found: {path}")
     return read_cycle_csv(path, key)

@@ -13,7 +13,7 @@ both simulators drive the same EPA cycle. Compared per cycle:
   transmissions, so agreement within 15 % is the plausibility target.
 
 FASTSim runs through its Python API: ``Vehicle.from_file`` (FASTSim-3
-format) or ``Vehicle.from_f2_file`` (FASTSim-2 database files like the shared
+format) or ``Vehicle.from_f2_file`` (FASTSim-2 database files like the shipped
 VW Golf), ``Cycle.from_str(csv, "csv")``, ``SimDrive(veh, cyc).run()`` and
 ``SimDrive.to_dataframe()``.
 """
@@ -22,13 +22,13 @@ from __future__ import annotations
 
 import dataclasses
 import warnings
+from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
 from ecotai.cycles import fuel_l_per_100km, load_cycle, positive_tractive_energy_j, run_cycle
 from ecotai.errors import EcotaiError
-from ecotai.paths import shared_data_dir
 
 DEFAULT_FASTSIM_VEHICLE = "fastsim/2020_EU_VW_Golf_1.5TSI.yaml"
 VALIDATION_CYCLES = ("udds", "hwfet")
@@ -47,7 +47,7 @@ def _fastsim():
 def load_fastsim_vehicle(path: str | Path | None = None):
     """A FASTSim ``Vehicle`` from a file (FASTSim-3 or -2 YAML) or a FASTSim resource name."""
     fs = _fastsim()
-    p = shared_data_dir() / DEFAULT_FASTSIM_VEHICLE if path is None else Path(path)
+    p = Path(str(resources.files("ecotai") / "data" / DEFAULT_FASTSIM_VEHICLE)) if path is None else Path(path)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         if p.is_file():
@@ -65,7 +65,7 @@ def load_fastsim_vehicle(path: str | Path | None = None):
 
 
 def _fastsim_cycle(fs, name: str):
-    path = shared_data_dir() / "cycles" / f"{name}.csv"
+    path = Path(str(resources.files("ecotai") / "data" / "cycles" / f"{name}.csv"))
     lines = path.read_text().splitlines()
     text = "\n".join(",".join(line.split(",")[:3]) for line in lines) + "\n"  # cycSecs, cycMps, cycGrade
     return fs.Cycle.from_str(text, "csv")

@@ -109,3 +109,18 @@ def test_default_toml_round_trips_through_the_cli(tmp_path):
     assert res.exit_code == 0
     s = json.loads(res.stdout)
     assert 3.5 < s["fuel_l_per_100km"] < 6.5  # highway, 1.8 L turbo midsize sedan
+
+
+def test_cycles_and_fastsim_files_ship_in_the_package(monkeypatch, tmp_path):
+    """`ecotai cycle` reads the EPA cycles from the package, not ../shared/data."""
+    from ecotai.cycles import CYCLES, load_cycle
+
+    monkeypatch.setenv("ECOTAI_SHARED_DATA", str(tmp_path / "absent"))
+    for name in CYCLES:
+        cyc = load_cycle(name)
+        assert cyc.duration_s > 500.0
+    from importlib import resources
+
+    from ecotai.validation import DEFAULT_FASTSIM_VEHICLE
+
+    assert (resources.files("ecotai") / "data" / DEFAULT_FASTSIM_VEHICLE).is_file()
