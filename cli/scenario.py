@@ -1,6 +1,8 @@
-"""``ecotai scenario show|build``: inspect a scenario and build its SUMO network."""
+"""``ecotai scenario show|build|import``: inspect a scenario, build its SUMO network, import your own."""
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import click
 from ecotai.cli.common import echo_json
@@ -10,11 +12,17 @@ from ecotai.cli.common import echo_json
 def scenario() -> None:
     """Co-simulation scenarios (route, signals, stop signs, departures).
 
+    A scenario on your own SUMO network names it in its [network] table:
+    net_file (relative to the TOML), edges (the route), and per signal the
+    tls_id and phases of the network's program; `ecotai scenario import`
+    derives all of it from a .net.xml or an OSM file.
+
     \b
     Example:
       ecotai scenario show route19
       ecotai scenario show route19 --json
       ecotai scenario build route19
+      ecotai scenario import city.net.xml --from 1234#0 --to 5678#2 --out city.toml
     """
 
 
@@ -89,3 +97,65 @@ def build(name: str, no_cache: bool, as_json: bool) -> None:
     for f in report["stop_lines"]:
         click.echo(f"    {f['kind']:9s} {f['id']:10s} stop line {f['stop_line_m']:9.2f} m (scenario {f['position_m']:g} m)")
     click.echo(f"  signals follow SPaT for {report['signals_checked_s']:g} s: ok")
+
+
+@scenario.command("import")
+@click.argument("net", required=False, type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--osm", "osm", type=click.Path(dir_okay=False, path_type=Path),
+              help="Build the network from this OSM file (.osm or .osm.gz) first, with netconvert.")
+@click.option("--from", "start", required=True, help="First route edge (an edge id of the network).")
+@click.option("--to", "end", required=True, help="Last route edge.")
+@click.option("--via", multiple=True, help="An edge the route must pass (repeatable, in order).")
+@click.option("--program", default=None, help="programID the route's lights run (default: the one SUMO runs).")
+@click.option("--out", "out", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Scenario TOML to write (default: NET's name with .toml).")
+@click.option("--json", "as_json", is_flag=True, help="Print what was imported as JSON.")
+def import_(net: Path | None, osm: Path | None, start: str, end: str, via: tuple[str, ...], program: str | None,
+            out: Path | None, as_json: bool) -> None:
+    """Write a scenario TOML for a route through NET (a SUMO .net.xml[.gz]).
+
+    Derived from the network on the route's driving lanes: the route (the
+    shortest car-permitted path through the --via edges), length_m, stop
+    lines, speed-limit segments, grade, every traffic light with the program
+    SUMO runs and the route movement's phases, and stop signs
+    (allway_stop / priority_stop junctions). What had to be approximated is
+    printed as one warning line each on stderr. With --osm, netconvert first
+    builds a car network NAME.net.xml.gz next to --out (the options SUMO's
+    osmWebWizard uses; see the README).
+
+    \b
+    Example:
+      ecotai scenario import city.net.xml --from 1234#0 --to 5678#2 --out city.toml
+      ecotai scenario import --osm map.osm --from 25#1 --to -80#0 --out map.toml --json
+      ecotai simulate --scenario city.toml --controller eco --predictor gru
+    """
+    import time
+
+    from ecotai.errors import EcotaiError
+    from ecotai.sim.netimport import build_osm, import_network
+    from ecotai.sim.network import find_binary
+
+    t0 = time.monotonic()
+
+    def say(msg: str) -> None:
+        click.echo(f"import: {msg} [{time.monotonic() - t0:.1f} s]", err=True)
+
+    if (net is None) == (osm is None):
+        raise EcotaiError("give either NET (a .net.xml) or --osm FILE, not both or neither")
+    if osm is not None:
+        out = out or osm.with_name(osm.name.split(".")[0] + ".toml")
+        net = out.with_name(out.name.removesuffix(".toml") + ".net.xml.gz")
+        say(f"netconvert {osm.name} -> {net.name}")
+        for line in build_osm(osm, net, find_binary("netconvert"))[:20]:
+            click.echo(f"netconvert: {line}", err=True)
+    out = out or net.with_name(net.name.split(".")[0] + ".toml")
+    res = import_network(net, start, end, via=via, program=program, out=out, progress=say)
+    for w in res.warnings:
+        click.echo(f"Warning: {w}", err=True)
+    if as_json:
+        echo_json({"out": str(res.out), "net_file": str(net), "route_edges": res.route_edges,
+                   "length_m": res.length_m, "signals": res.signals, "stop_signs": res.stop_signs,
+                   "warnings": res.warnings})
+        return
+    click.echo(f"{res.out}: {res.length_m:.0f} m over {len(res.route_edges)} edges, "
+               f"{len(res.signals)} signal stop lines, {len(res.stop_signs)} stop signs")

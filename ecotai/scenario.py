@@ -51,22 +51,59 @@ class Segment:
 
 
 @dataclass(frozen=True)
+class Phase:
+    """One interval of a signal program as the route's movement sees it."""
+
+    duration_s: float = param(unit="s", low=0.0, low_open=True)
+    """Duration of the interval [s] (a multiple of the 0.1 s step)."""
+    state: str = param(choices=("G", "Y", "R"))
+    """The route movement's light during the interval: green, yellow or red."""
+
+
+def longest_green(phases: tuple[Phase, ...]) -> tuple[float, float]:
+    """(green, following yellow) of the longest green window of a program [s], wrapping the cycle."""
+    runs: list[list] = []  # merged [state, duration]
+    for p in phases:
+        if runs and runs[-1][0] == p.state:
+            runs[-1][1] += p.duration_s
+        else:
+            runs.append([p.state, p.duration_s])
+    if len(runs) > 1 and runs[0][0] == runs[-1][0]:
+        runs[0][1] += runs.pop()[1]
+    best = (0.0, 0.0)
+    for k, (state, dur) in enumerate(runs):
+        if state == "G":
+            nxt = runs[(k + 1) % len(runs)]
+            yellow = nxt[1] if nxt[0] == "Y" and len(runs) > 1 else 0.0
+            best = max(best, (dur, yellow))
+    return best
+
+
+@dataclass(frozen=True)
 class Signal:
     """A fixed-time signalized intersection seen from the route.
 
     The cycle starts with green at ``offset_s``: the cycle position at time t is
     ``(t - offset_s) mod cycle_s``; green covers [0, green_s), yellow
     [green_s, green_s + yellow_s), red the rest.
+
+    A signal taken from a network's own program gives ``phases`` instead (the
+    route movement's state through the program, from the program's start at
+    ``offset_s``; any number of green windows per cycle). ``cycle_s`` is then
+    their sum and ``green_s`` / ``yellow_s`` / ``red_s`` describe the longest
+    green window (for checks that need one number). Several signals may share
+    one ``tls_id``: one light with several stop lines on the route (a joined
+    cluster crossed twice).
     """
 
     id: str = param(choices=None)
     """Signal name, also the SUMO junction / traffic-light id when the network is built."""
     position_m: float = param(unit="m", low=0.0, low_open=True)
     """Route position of the stop line [m]."""
-    cycle_s: float = param(unit="s", low=0.0, low_open=True)
-    """Cycle length [s]."""
-    green_s: float = param(unit="s", low=0.0, low_open=True)
-    """Green time for the route's direction [s]."""
+    cycle_s: float | None = param(None, "s", low=0.0, low_open=True)
+    """Cycle length [s] (required without ``phases``; their sum with them)."""
+    green_s: float | None = param(None, "s", low=0.0, low_open=True)
+    """Green time for the route's direction [s] (required without ``phases``)."""
     yellow_s: float = param(4.0, "s", low=0.0)
     """Yellow (amber) time for the route's direction [s]."""
     red_s: float | None = param(None, "s", low=0.0, low_open=True)
@@ -79,14 +116,33 @@ class Signal:
     """Cross-street traffic in each of its two directions [veh/h]."""
     tls_id: str | None = None
     """SUMO traffic-light id in a user-supplied network (default: ``id``)."""
+    program_id: str | None = None
+    """programID of the network's program the light runs (user networks; None = the one SUMO runs)."""
+    phases: tuple[Phase, ...] = ()
+    """The route movement's states through the network's own program (user networks; empty =
+    the fixed green/yellow/red split above, which re-times the light)."""
 
     def __post_init__(self) -> None:
-        if self.red_s is None and isinstance(self.cycle_s, (int, float)):
+        if self.phases and all(isinstance(p, Phase) for p in self.phases) and self.cycle_s is None \
+                and self.green_s is None:
+            cyc = sum(p.duration_s for p in self.phases)
+            green, yellow = longest_green(self.phases)
+            object.__setattr__(self, "cycle_s", cyc)
+            object.__setattr__(self, "green_s", green)
+            object.__setattr__(self, "yellow_s", yellow)
+            object.__setattr__(self, "red_s", cyc - green - yellow)
+        if self.red_s is None and isinstance(self.cycle_s, (int, float)) and isinstance(self.green_s, (int, float)):
             object.__setattr__(self, "red_s", self.cycle_s - self.green_s - self.yellow_s)
 
     def check(self, source: str, prefix: str = "") -> None:
         """Check that the splits fill the cycle and leave a cross-street green."""
         name = f"{prefix}." if prefix else ""
+        if self.phases:
+            self._check_phases(source, name)
+            return
+        for attr in ("cycle_s", "green_s"):
+            if getattr(self, attr) is None:
+                raise ConfigError(source, f"{name}{attr}", "required key is missing (or give phases)")
         if abs(self.green_s + self.yellow_s + self.red_s - self.cycle_s) > 1e-6:
             raise ConfigError(
                 source, f"{name}red_s", f"green + yellow + red = {self.green_s + self.yellow_s + self.red_s:g} s "
@@ -98,6 +154,18 @@ class Signal:
                 f"cycle_s - green_s - yellow_s >= 2 * all_red_s + yellow_s + 5 = {min_red:g} s")
         for attr in ("offset_s", "green_s", "yellow_s", "cycle_s", "all_red_s"):
             _check_step_multiple(source, f"{name}{attr}", getattr(self, attr))
+
+    def _check_phases(self, source: str, name: str) -> None:
+        """A network program: whole 0.1 s steps, at least one green, cycle_s = the phases' sum."""
+        if not any(p.state == "G" for p in self.phases):
+            raise ConfigError(source, f"{name}phases", "no green for the route's movement", "at least one \"G\" phase")
+        for k, p in enumerate(self.phases):
+            _check_step_multiple(source, f"{name}phases[{k}].duration_s", p.duration_s)
+        total = sum(p.duration_s for p in self.phases)
+        if abs(total - self.cycle_s) > 1e-6:
+            raise ConfigError(source, f"{name}cycle_s", f"{self.cycle_s:g} differs from the phases' sum {total:g}",
+                              "omit cycle_s and green_s with phases")
+        _check_step_multiple(source, f"{name}offset_s", self.offset_s)
 
 
 @dataclass(frozen=True)
@@ -177,6 +245,20 @@ class Network:
 
 
 @dataclass(frozen=True)
+class Traffic:
+    """Other traffic of a user network (SUMO's vehicles; the ego and the lead keep their ids)."""
+
+    route_files: tuple[str, ...] = ()
+    """The network's own demand: SUMO route files (relative to the scenario file)."""
+    additional_files: tuple[str, ...] = ()
+    """SUMO additional files (detectors, stops, ...; relative to the scenario file)."""
+    cross_flows: bool = True
+    """Generate flows on every route light's other approaches at the signal's ``cross_flow_vph``."""
+    lane_changes: bool = False
+    """Let SUMO change lanes for the ego (SUMO-driven) and the lead; off = both keep the route's driving lane."""
+
+
+@dataclass(frozen=True)
 class Scenario:
     """A complete co-simulation scenario (frozen; see the module docstring)."""
 
@@ -220,6 +302,8 @@ class Scenario:
     """The lead car."""
     network: Network = Network()
     """Network source."""
+    traffic: Traffic = Traffic()
+    """Other traffic on a user network."""
     source: str = ""
     """File the scenario was read from (set by the loader)."""
 
@@ -249,7 +333,10 @@ class Scenario:
                     f.check(source, f"signals[{i}]")
                 features.append((f.position_m, f"{kind}[{i}]"))
         features.sort()
+        light = {f"signals[{i}]": sig.tls_id or sig.id for i, sig in enumerate(self.signals)}
         for (p0, n0), (p1, n1) in zip(features, features[1:], strict=False):
+            if n0 in light and light[n0] == light.get(n1):
+                continue  # stop lines of one light (a joined cluster crossed twice)
             if p1 - p0 < self.min_spacing_m:
                 raise ConfigError(source, f"{n1}.position_m", f"{p1:g} overlaps {n0} at {p0:g}",
                                   f"at least min_spacing_m = {self.min_spacing_m:g} m apart")
@@ -370,4 +457,15 @@ def load_scenario(name_or_path: str | Path = "route19") -> Scenario:
         if not net.is_file():
             raise ConfigError(src, "network.net_file", f"{net} does not exist")
         scen = dataclasses.replace(scen, network=dataclasses.replace(scen.network, net_file=str(net)))
+    files = {}
+    for kind in ("route_files", "additional_files"):
+        out = []
+        for i, f in enumerate(getattr(scen.traffic, kind)):
+            q = Path(f) if Path(f).is_absolute() else (path.parent / f).resolve()
+            if not q.is_file():
+                raise ConfigError(src, f"traffic.{kind}[{i}]", f"{q} does not exist")
+            out.append(str(q))
+        files[kind] = tuple(out)
+    if any(files.values()):
+        scen = dataclasses.replace(scen, traffic=dataclasses.replace(scen.traffic, **files))
     return scen

@@ -1,7 +1,9 @@
 """Signal phase and timing (SPaT) of fixed-time signals.
 
 A :class:`~ecotai.scenario.Signal` cycles green -> yellow -> red for the
-route's direction, with green starting at ``offset_s`` (mod ``cycle_s``).
+route's direction, with green starting at ``offset_s`` (mod ``cycle_s``);
+a signal with ``phases`` (a network's own multi-phase program) runs through
+them from ``offset_s`` and may have any number of green windows per cycle.
 All times are absolute simulation times [s]. In SUMO the state reported at
 time t governs the vehicles' motion during the step [t, t + dt): the
 co-simulation programs the traffic lights so that SUMO's state during that
@@ -25,8 +27,42 @@ def cycle_position(signal: Signal, t_s: float) -> float:
     return c
 
 
+def _runs(signal: Signal) -> list[tuple[float, float, str]]:
+    """The program as (start_s, end_s, state) in cycle time, equal neighbours merged."""
+    out: list[tuple[float, float, str]] = []
+    t = 0.0
+    for p in signal.phases:
+        if out and out[-1][2] == p.state:
+            out[-1] = (out[-1][0], t + p.duration_s, p.state)
+        else:
+            out.append((t, t + p.duration_s, p.state))
+        t += p.duration_s
+    return out
+
+
+def _phase_state(signal: Signal, c: float) -> str:
+    for _a, b, state in _runs(signal):
+        if c < b:
+            return state
+    return signal.phases[-1].state
+
+
+def _phase_switch(signal: Signal, c: float) -> float:
+    runs = _runs(signal)
+    if len(runs) == 1:
+        return math.inf
+    for k, (_a, b, state) in enumerate(runs):
+        if c + _EPS < b:
+            if k == len(runs) - 1 and runs[0][2] == state:  # the state wraps into the next cycle
+                return b - c + runs[0][1] - runs[0][0]
+            return b - c
+    return signal.cycle_s - c  # pragma: no cover - unreachable (c < cycle_s)
+
+
 def signal_state(signal: Signal, t_s: float) -> str:
     """State for the route's direction at time ``t_s``: ``"G"``, ``"Y"`` or ``"R"``."""
+    if signal.phases:
+        return _phase_state(signal, cycle_position(signal, t_s) + _EPS)
     c = cycle_position(signal, t_s) + _EPS
     if c < signal.green_s:
         return "G"
@@ -36,8 +72,10 @@ def signal_state(signal: Signal, t_s: float) -> str:
 
 
 def time_to_switch(signal: Signal, t_s: float) -> float:
-    """Time until the state for the route's direction next changes [s] (> 0)."""
+    """Time until the state for the route's direction next changes [s] (> 0; inf when it never does)."""
     c = cycle_position(signal, t_s)
+    if signal.phases:
+        return _phase_switch(signal, c)
     for edge in (signal.green_s, signal.green_s + signal.yellow_s, signal.cycle_s):
         if c + _EPS < edge:
             return edge - c
@@ -55,6 +93,8 @@ def green_windows(
     """
     if t_to_s <= t_from_s:
         return []
+    if signal.phases:
+        return _phase_windows(signal, t_from_s, t_to_s, include_yellow)
     length = signal.green_s + (signal.yellow_s if include_yellow else 0.0)
     k = math.floor((t_from_s - signal.offset_s) / signal.cycle_s) - 1
     out: list[tuple[float, float]] = []
@@ -65,5 +105,33 @@ def green_windows(
         end = start + length
         if end > t_from_s + _EPS:
             out.append((max(start, t_from_s), min(end, t_to_s)))
+        k += 1
+    return out
+
+
+def _phase_windows(signal: Signal, t_from_s: float, t_to_s: float, include_yellow: bool) -> list[tuple[float, float]]:
+    """``green_windows`` of a multi-phase program: every green (or green + yellow) run of every cycle."""
+    ok = ("G", "Y") if include_yellow else ("G",)
+    rel: list[list[float]] = []
+    for a, b, state in _runs(signal):
+        if state in ok:
+            if rel and abs(rel[-1][1] - a) < _EPS:
+                rel[-1][1] = b
+            else:
+                rel.append([a, b])
+    k = math.floor((t_from_s - signal.offset_s) / signal.cycle_s) - 1
+    out: list[tuple[float, float]] = []
+    while True:
+        base = signal.offset_s + k * signal.cycle_s
+        if base >= t_to_s - _EPS:
+            break
+        for a, b in rel:
+            start, end = base + a, base + b
+            if end > t_from_s + _EPS and start < t_to_s - _EPS:
+                s0, s1 = max(start, t_from_s), min(end, t_to_s)
+                if out and abs(out[-1][1] - s0) < _EPS:  # a window across the cycle boundary
+                    out[-1] = (out[-1][0], s1)
+                else:
+                    out.append((s0, s1))
         k += 1
     return out

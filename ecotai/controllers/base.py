@@ -41,6 +41,9 @@ class LeadObs:
     """Lead acceleration [m/s^2]."""
     position_m: float
     """Route position of the lead's rear bumper [m]."""
+    vehicle_id: str | None = None
+    """SUMO id of the radar target (the nearest vehicle ahead in the ego's lane); a change means a
+    different car (one turned off or merged in): its feature history starts anew."""
 
 
 @dataclass(frozen=True)

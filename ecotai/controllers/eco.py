@@ -182,6 +182,8 @@ class EcoController:
         self.n_hist = int(round(st.th_s / HISTORY_DT_S))
         self.history: list[tuple[float, float, float]] = []
         self.last_hist_t = -math.inf
+        self._target_id: str | None = None  # the radar target's SUMO id (LeadObs.vehicle_id)
+        self._target_changed = False
         self.served: set[float] = set()
         self.plan: MpcPlan | None = None
         self.last_solve_t = -math.inf
@@ -263,6 +265,11 @@ class EcoController:
             row = (math.nan, math.nan, NO_SIGNAL_DIST_M)
         else:
             row = (float(obs.lead.speed_mps), float(obs.lead.accel_mps2), self._lead_signal_dist(obs))
+            vid = getattr(obs.lead, "vehicle_id", None)
+            if vid is not None and self._target_id is not None and vid != self._target_id:
+                self.history.clear()  # another car: a new history (constant velocity until Th is filled)
+                self._target_changed = True
+            self._target_id = vid
         dt = obs.time_s - self.last_hist_t
         if dt < HISTORY_DT_S - 1e-6:
             return
@@ -283,7 +290,10 @@ class EcoController:
             pred = self.pred.predict_at(obs.time_s)
         else:
             h = np.array(self.history, dtype=float).reshape(-1, 3)
-            if len(h) < self.n_hist:
+            new_target = self._target_changed and 0 < len(h) < self.n_hist
+            if len(h) >= self.n_hist:
+                self._target_changed = False
+            if len(h) < self.n_hist and not new_target:  # (a new target: the predictor's CV fallback)
                 pad = np.repeat(h[:1], self.n_hist - len(h), axis=0)
                 h = np.vstack([pad, h])
             pred = np.asarray(self.pred.predict(h), float)

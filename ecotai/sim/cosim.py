@@ -39,7 +39,14 @@ from ecotai.sim import sumo as S
 from ecotai.sim.hooks import RunLog
 from ecotai.sim.monitors import Event, SafetyMonitor
 from ecotai.sim.network import RouteMap, build_network
-from ecotai.sim.sensors import VehicleState, cross_traffic, observe, read_vehicle, stop_sign_near
+from ecotai.sim.sensors import (
+    VehicleState,
+    cross_traffic,
+    observe,
+    radar_target,
+    read_vehicle,
+    stop_sign_near,
+)
 
 INSERT_TIMEOUT_S = 120.0
 """Longest wait for SUMO to insert the ego after its departure time [s]."""
@@ -70,9 +77,14 @@ class _Trip:
         self.lead_noise = S.SpeedNoise(scen.lead.driver, S.noise_rng(scen, departure_index, 1))
         self.lead_in = False
         self.lead_gone = False
+        self.keep_lanes = scen.network.net_file is not None and not scen.traffic.lane_changes
+        self.radar_lanes = set(rm.driving_lanes or rm.lane_offsets)
+        self.target_id: str | None = None
 
     def step_lead_noise(self, ls, present: set[str]) -> None:
         if S.LEAD_ID in present:
+            if not self.lead_in and self.keep_lanes:
+                ls.vehicle.setLaneChangeMode(S.LEAD_ID, 0)
             self.lead_in = True
             ls.vehicle.setSpeedFactor(S.LEAD_ID, self.lead_noise.step(S.STEP_S))
         elif self.lead_in:
@@ -147,6 +159,8 @@ def run_simulation(scenario: Scenario, controller, departure_index: int = 0, rec
                 if not sumo_driven:
                     ls.vehicle.setSpeedMode(S.EGO_ID, S.SPEED_MODE_PLANT)
                     ls.vehicle.setLaneChangeMode(S.EGO_ID, 0)
+                elif trip.keep_lanes:
+                    ls.vehicle.setLaneChangeMode(S.EGO_ID, 0)
                 st = st0 = plant.reset(speed_mps=0.0, position_m=ego_state.front_m)
                 ego_start = t_now
                 if progress:
@@ -219,6 +233,7 @@ def _loop(ls, trip, controller, plant, st0, ego_noise, sumo_driven, mon, lead_mo
     prev_front = st0.position_m
     prev_lead = getattr(trip, "prev_lead", None)
     lead = trip.lead_state(ls)
+    target = radar_target(ls, rm, trip.radar_lanes, S.EGO_ID, st0.position_m)
     cmd = None
     obs = None
     sumo_prev = read_vehicle(ls, rm, S.EGO_ID, scen.ego_length_m)
@@ -229,7 +244,7 @@ def _loop(ls, trip, controller, plant, st0, ego_noise, sumo_driven, mon, lead_mo
             near = stop_sign_near(scen, st.position_m)
             cross = None if near is None else cross_traffic(ls, near.id, S.EGO_ID)
             obs = observe(scen, t_now, position_m=st.position_m, speed_mps=st.speed_mps, accel_mps2=st.accel_mps2,
-                          soc=st.soc, lead=lead, satisfied_stops=mon.satisfied_stops, cross=cross)
+                          soc=st.soc, lead=target, satisfied_stops=mon.satisfied_stops, cross=cross)
             w0 = time.perf_counter()
             cmd = controller.command(obs)
             if cmd.solve_ms is None:
@@ -268,9 +283,17 @@ def _loop(ls, trip, controller, plant, st0, ego_noise, sumo_driven, mon, lead_mo
         info["n"] += 1
         info["max_overspeed_mps"] = max(info["max_overspeed_mps"], speed - scen.speed_limit_at(min(front, scen.length_m)))
         lead = trip.lead_state(ls)
+        target = radar_target(ls, rm, trip.radar_lanes, S.EGO_ID, front)
         contacts = [(c.collider, c.victim) for c in ls.simulation.getCollisions()]
-        gap = None if lead is None else lead.rear_m - front
+        gap = None if target is None else target.rear_m - front
         new = mon.update(t_prev, t_now, prev_front, front, speed, gap, contacts)
+        if target is not None and target.vehicle_id != trip.target_id:
+            if trip.target_id is not None:
+                ev = Event(t_now, front, "radar_target", f"radar target {trip.target_id} -> {target.vehicle_id} "
+                           f"(gap {gap:.1f} m): a new predictor history", "ego")
+                mon.events.append(ev)
+                new.append(ev)
+            trip.target_id = target.vehicle_id
         if lead is not None and prev_lead is not None:
             lead_mon.update(t_prev, t_now, prev_lead.front_m, lead.front_m, lead.speed_mps)
         for e in new:
@@ -278,7 +301,7 @@ def _loop(ls, trip, controller, plant, st0, ego_noise, sumo_driven, mon, lead_mo
         for sig, tid, idx in tls:
             if _state_char(ls.trafficlight.getRedYellowGreenState(tid)[idx]) != spat.signal_state(sig, t_prev):
                 info["spat_mismatches"] += 1
-        _append(tr, t_now, front, speed, st, cmd, lead, gap, ego_sumo)
+        _append(tr, t_now, front, speed, st, cmd, target, gap, ego_sumo)
         if bar is not None and k % 10 == 0:
             bar.update(max(0, min(round(front), bar.total) - bar.n))
         prev_front, prev_lead = front, lead

@@ -62,7 +62,8 @@ class RunLog:
 
     def event(self, event) -> None:
         if self.logger is not None:
-            self.logger.event(f"t={event.time_s:.1f} s, {event.position_m:.1f} m: {event.detail}", "ERROR")
+            level = "INFO" if event.kind == "radar_target" else "ERROR"
+            self.logger.event(f"t={event.time_s:.1f} s, {event.position_m:.1f} m: {event.detail}", level)
 
     def finish(self, summary: dict, events) -> None:
         if self.logger is not None:

@@ -31,7 +31,7 @@ class Event:
     position_m: float
     """Route position of the vehicle's front bumper [m]."""
     kind: str
-    """"collision", "red_light" or "stop_sign"."""
+    """"collision", "red_light", "stop_sign" or "radar_target" (the radar's target changed)."""
     detail: str
     """Human-readable description."""
     vehicle: str = "ego"

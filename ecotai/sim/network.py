@@ -65,6 +65,10 @@ class RouteMap:
     """Cross-street demand: (route id, edges, vehicles per hour)."""
     cache_key: str = ""
     """Hash the network is cached under."""
+    driving_lanes: list[str] = field(default_factory=list)
+    """The driving path's lanes (internal ones included): the ego's lane; the radar sees vehicles on them."""
+    depart_lane: int | None = None
+    """Lane index the ego and the lead depart on (user networks: the driving lane of the first edge)."""
 
     def route_position(self, lane_id: str, lane_pos_m: float) -> float | None:
         """Route position of a point on a lane; None when the lane is not on the route."""
@@ -189,42 +193,25 @@ def _run_netconvert(binary: str, workdir: Path, nod: str, edg: str, tag: str) ->
     return out
 
 
-def _measure(net_file: Path, edges: list[str]):
-    """Lane offsets along ``edges``, lane lengths, and the route's TLS / stop junctions."""
+def _read_net(net_file: Path):
     import sumolib
 
-    net = sumolib.net.readNet(str(net_file), withInternal=True)
-    offsets: dict[str, float] = {}
-    ends: list[tuple[str, str, float, str | None, int]] = []  # (junction, type, stop line, tls id, link index)
-    lengths: dict[str, float] = {}
-    pos = 0.0
-    for k, eid in enumerate(edges):
+    return sumolib.net.readNet(str(net_file), withInternal=True, withPrograms=True)
+
+
+def _measure(net_file: Path, edges: list[str], net=None):
+    """Lane offsets along ``edges``' driving lanes, lane lengths, the route's TLS / stop junctions, the walk."""
+    from ecotai.sim import lanes as L
+
+    net = net or _read_net(net_file)
+    for eid in edges:
         if not net.hasEdge(eid):
             raise EcotaiError(f"{net_file}: route edge {eid!r} is not in the network")
-        edge = net.getEdge(eid)
-        lane = edge.getLanes()[0]
-        offsets[lane.getID()] = pos
-        lengths[lane.getID()] = lane.getLength()
-        pos += lane.getLength()
-        if k + 1 == len(edges):
-            break
-        nxt = net.getEdge(edges[k + 1]) if net.hasEdge(edges[k + 1]) else None
-        conns = edge.getOutgoing().get(nxt, []) if nxt is not None else []
-        if not conns:
-            raise EcotaiError(f"{net_file}: edge {eid!r} does not connect to {edges[k + 1]!r}")
-        conn = conns[0]
-        node = edge.getToNode()
-        ends.append((node.getID(), node.getType(), pos, conn.getTLSID() or None, conn.getTLLinkIndex()))
-        via = conn.getViaLaneID()
-        while via:
-            vl = net.getLane(via)
-            offsets[via] = pos
-            lengths[via] = vl.getLength()
-            pos += vl.getLength()
-            outs = vl.getOutgoing()
-            via = outs[0].getViaLaneID() if outs and outs[0].getViaLaneID() else ""
-            if outs and not outs[0].getViaLaneID() and outs[0].getToLane().getEdge().getFunction() == "internal":
-                via = outs[0].getToLane().getID()
+    for a, b in zip(edges, edges[1:], strict=False):
+        if net.getEdge(b) not in net.getEdge(a).getOutgoing():
+            raise EcotaiError(f"{net_file}: edge {a!r} does not connect to {b!r}")
+    w = L.walk(net, edges, L.driving_path(net, edges, str(net_file)))
+    ends = [(c.junction_id, c.junction_type, c.stop_line_m, c.tls_id, c.link_index) for c in w.crossings]
     tls: dict[str, list[tuple[int, str, str, str]]] = {}
     for tl in net.getTrafficLights():
         links = []
@@ -234,7 +221,7 @@ def _measure(net_file: Path, edges: list[str]):
                 d = c.getDirection()
             links.append((idx, in_lane.getEdge().getID(), out_lane.getEdge().getID(), d))
         tls[tl.getID()] = links
-    return offsets, lengths, ends, tls
+    return dict(w.offsets), w.lengths, ends, tls, w
 
 
 def _tls_program(sig: Signal, tls_id: str, links, route_edges: set[str]) -> str:
@@ -301,7 +288,7 @@ def _build_generated(scen: Scenario, binary: str, folder: Path, key: str) -> Rou
     for it in range(4):
         nod, edg, route, lead, cross = _net_inputs(scen, shifts)
         net = _run_netconvert(binary, folder, nod, edg, f"pass{it + 1}")
-        offsets, lengths, ends, tls = _measure(net, lead)
+        offsets, lengths, ends, tls, _w = _measure(net, lead)
         lines = {j: p for j, _t, p, _tl, _i in ends}
         targets = {f[0]: f[1] for f in feats}
         lines["end"] = offsets[f"{route[-1]}_0"] + lengths[f"{route[-1]}_0"]
@@ -331,48 +318,115 @@ def _build_generated(scen: Scenario, binary: str, folder: Path, key: str) -> Rou
 
 
 def _build_user(scen: Scenario, folder: Path, key: str) -> RouteMap:
-    """Map a user-supplied network onto the scenario and write its signal programs."""
+    """Map a user-supplied network onto the scenario; its own programs (or re-timed ones) and cross flows."""
+    from ecotai.sim import programs as P
+
     src = scen.source or scen.name
     net_file = Path(scen.network.net_file)
+    net = _read_net(net_file)
     edges = list(scen.network.edges)
-    offsets, lengths, ends, tls = _measure(net_file, edges)
-    last = next(lane for lane in offsets if lane.rsplit("_", 1)[0] == edges[-1])
-    length = offsets[last] + lengths[last]
+    offsets, lengths, ends, _tls, w = _measure(net_file, edges, net)
+    length = w.length_m
     if abs(length - scen.length_m) > max(USER_NET_TOLERANCE_M, 0.01 * scen.length_m):
         raise ConfigError(src, "length_m", f"{scen.length_m:g} differs from the route's length in the network",
                           f"about {length:.1f}")
     stop_lines: dict[str, float] = {}
     tls_ids: dict[str, str] = {}
-    tl_ends = [(j, p, tl, i) for j, _t, p, tl, i in ends if tl]
-    stop_ends = [(j, p) for j, t, p, tl, _i in ends
-                 if not tl and t in ("allway_stop", "priority_stop", "right_before_left")]
     link_index: dict[str, int] = {}
+    tl_ends = [c for c in w.crossings if c.tls_id]
+    stop_ends = [c for c in w.crossings if not c.tls_id and c.link_state in "sw"
+                 and c.junction_type in ("allway_stop", "priority_stop")]
+    used: set[int] = set()
     for i, s in enumerate(scen.signals):
         want = s.tls_id or s.id
-        match = [e for e in tl_ends if e[2] == want] or [e for e in tl_ends if abs(e[1] - s.position_m) < 10.0]
+        match = [k for k, c in enumerate(tl_ends) if c.tls_id == want and k not in used]
         if not match:
-            raise ConfigError(src, f"signals[{i}]", f"no traffic light {want!r} on the route near {s.position_m:g} m",
-                              "route traffic lights at " + ", ".join(f"{p:.1f} m ({tl})" for _j, p, tl, _i in tl_ends))
-        _j, p, tl, link_index[s.id] = match[0]
-        if abs(p - s.position_m) > USER_NET_TOLERANCE_M:
+            raise ConfigError(src, f"signals[{i}]", f"no traffic light {want!r} on the route (left)",
+                              "route traffic lights at " + ", ".join(f"{c.stop_line_m:.1f} m ({c.tls_id})"
+                                                                     for c in tl_ends))
+        k = min(match, key=lambda k: abs(tl_ends[k].stop_line_m - s.position_m))
+        c = tl_ends[k]
+        if abs(c.stop_line_m - s.position_m) > USER_NET_TOLERANCE_M:
             raise ConfigError(src, f"signals[{i}].position_m", f"{s.position_m:g} is not the stop line",
-                              f"{p:.2f} (measured in the network)")
-        stop_lines[s.id], tls_ids[s.id] = p, tl
+                              f"{c.stop_line_m:.2f} (measured in the network)")
+        used.add(k)
+        stop_lines[s.id], tls_ids[s.id], link_index[s.id] = c.stop_line_m, c.tls_id, c.link_index
+    for k, c in enumerate(tl_ends):
+        if k not in used:
+            raise ConfigError(src, "signals", f"the route crosses traffic light {c.tls_id!r} at {c.stop_line_m:.1f} m "
+                              "but no signal declares it", f"a [[signals]] entry with tls_id = {c.tls_id!r}")
     for i, s in enumerate(scen.stop_signs):
-        match = [e for e in stop_ends if abs(e[1] - s.position_m) <= USER_NET_TOLERANCE_M]
+        match = [c for c in stop_ends if abs(c.stop_line_m - s.position_m) <= USER_NET_TOLERANCE_M]
         if not match:
             raise ConfigError(src, f"stop_signs[{i}].position_m", f"no stop junction on the route at {s.position_m:g}",
-                              "stop junctions at " + ", ".join(f"{p:.1f} m" for _j, p in stop_ends))
-        stop_lines[s.id] = match[0][1]
-    route_set = set(edges)
-    progs = [_tls_program(s, tls_ids[s.id], tls[tls_ids[s.id]], route_set) for s in scen.signals]
+                              "stop junctions at " + ", ".join(f"{c.stop_line_m:.1f} m" for c in stop_ends))
+        stop_lines[s.id] = match[0].stop_line_m
+    progs = []
+    for tid in dict.fromkeys(tls_ids[s.id] for s in scen.signals):
+        sigs = [s for s in scen.signals if tls_ids[s.id] == tid]
+        wanted = {s.program_id for s in sigs}
+        if len(wanted) > 1:
+            raise ConfigError(src, f"signal {sigs[1].id}.program_id", "signals of one light run different programs",
+                              f"one program_id for tls {tid!r}")
+        prog = P.select_program(net.getTLS(tid), wanted.pop(), src)
+        if all(s.phases for s in sigs):
+            for s in sigs:
+                got = P.route_phases(prog, link_index[s.id])
+                want = [(round(p.duration_s, 1), p.state) for p in s.phases]
+                if got != want or abs((s.offset_s - float(prog.getOffset())) % s.cycle_s) > 1e-6 and \
+                        abs((s.offset_s - float(prog.getOffset())) % s.cycle_s - s.cycle_s) > 1e-6:
+                    raise ConfigError(src, f"signal {s.id}.phases", "differ from the network's program "
+                                      f"{prog._id!r} of {tid!r} (offset {float(prog.getOffset()):g} s)",
+                                      "the phases `ecotai scenario import` derives: " +
+                                      " ".join(f"{c}{d:g}" for d, c in got))
+            progs.append(P.static_copy(tid, prog))
+        elif len(sigs) == 1 and not sigs[0].phases:
+            progs.append(P.retimed(sigs[0], tid, prog, link_index[sigs[0].id], src))
+        else:
+            raise ConfigError(src, f"signal {sigs[0].id}.phases", f"light {tid!r} has several stop lines: give every "
+                              "one phases (its own program) or re-time it with one signal", "phases on every signal")
     tls_file = folder / "tls.add.xml"
     tls_file.write_text("<additional>\n" + "\n".join(progs) + "\n</additional>\n")
-    shutil.copy(net_file, folder / "net.net.xml")
-    return RouteMap(net_file=str(folder / "net.net.xml"), tls_file=str(tls_file), route_edges=edges, lead_edges=edges,
-                    lane_offsets=offsets, route_length_m=length, stop_lines=stop_lines, tls_ids=tls_ids,
-                    tls_link_index=link_index,
-                    cross_routes=[], cache_key=key)
+    local = folder / ("net.net.xml.gz" if net_file.name.endswith(".gz") else "net.net.xml")
+    shutil.copy(net_file, local)
+    cross = _user_cross_routes(scen, net, edges, tls_ids) if scen.traffic.cross_flows else []
+    all_offsets = {**w.side_offsets, **offsets}
+    return RouteMap(net_file=str(local), tls_file=str(tls_file),
+                    route_edges=edges, lead_edges=edges,
+                    lane_offsets=all_offsets, route_length_m=length, stop_lines=stop_lines, tls_ids=tls_ids,
+                    tls_link_index=link_index, cross_routes=cross, cache_key=key,
+                    driving_lanes=list(w.lanes), depart_lane=w.depart_lane)
+
+
+def _user_cross_routes(scen: Scenario, net, edges: list[str], tls_ids: dict[str, str]) -> list:
+    """Flows on every other approach of each route light: in-edge -> its straight (else first) car exit."""
+    from ecotai.sim.lanes import VCLASS
+
+    route = set(edges)
+    flow = {}
+    for s in scen.signals:
+        flow.setdefault(tls_ids[s.id], s.cross_flow_vph)
+    out = []
+    for tid, vph in flow.items():
+        if vph <= 0:
+            continue
+        seen = set()
+        for in_lane, _out_lane, _idx in net.getTLS(tid).getConnections():
+            e = in_lane.getEdge()
+            if e.getID() in route or e.getID() in seen or not e.allows(VCLASS):
+                continue
+            src_node = e.getFromNode()
+            if any(c[0].getEdge().getToNode() == src_node for c in net.getTLS(tid).getConnections()):
+                continue  # an edge inside the light's own cluster: its traffic comes from upstream
+            seen.add(e.getID())
+            conns = [c for lane in e.getLanes() if lane.allows(VCLASS) for c in lane.getOutgoing()
+                     if c.getTo().allows(VCLASS) and c.getDirection() not in "tT"]
+            if not conns:
+                continue
+            best = next((c for c in conns if c.getDirection() == "s"), conns[0])
+            rid = f"x_{tid}_{e.getID()}".replace(" ", "_")
+            out.append((rid, [e.getID(), best.getTo().getID()], vph))
+    return out
 
 
 def build_network(scen: Scenario, *, use_cache: bool = True) -> RouteMap:
@@ -388,7 +442,8 @@ def build_network(scen: Scenario, *, use_cache: bool = True) -> RouteMap:
         h.update(json.dumps(list(scen.network.edges)).encode())
     h.update(json.dumps([asdict(s) for s in scen.signals], sort_keys=True).encode())
     h.update(json.dumps([asdict(s) for s in scen.stop_signs], sort_keys=True).encode())
-    h.update(b"ecotai-network-v2")
+    h.update(json.dumps(asdict(scen.traffic), sort_keys=True).encode())
+    h.update(b"ecotai-network-v3")  # v3: driving lanes (not lane 0), the network's own programs
     key = h.hexdigest()[:16]
     folder = cache_dir() / "networks" / f"{scen.name}-{key}"
     if use_cache and (folder / "meta.json").is_file():

@@ -27,6 +27,8 @@ class VehicleState:
     """Speed [m/s]."""
     accel_mps2: float
     """Acceleration over the last step [m/s^2]."""
+    vehicle_id: str | None = None
+    """SUMO vehicle id."""
 
 
 def read_vehicle(ls, rm: RouteMap, vid: str, length_m: float) -> VehicleState | None:
@@ -38,7 +40,29 @@ def read_vehicle(ls, rm: RouteMap, vid: str, length_m: float) -> VehicleState | 
     front = rm.route_position(lane, ls.vehicle.getLanePosition(vid))
     if front is None:
         return None
-    return VehicleState(front, front - length_m, ls.vehicle.getSpeed(vid), ls.vehicle.getAcceleration(vid))
+    return VehicleState(front, front - length_m, ls.vehicle.getSpeed(vid), ls.vehicle.getAcceleration(vid), vid)
+
+
+def radar_target(ls, rm: RouteMap, lanes: set[str], ego_id: str, ego_front_m: float) -> VehicleState | None:
+    """The nearest vehicle ahead in the ego's lane: on the route's driving lanes ``lanes``, front bumper
+    ahead of the ego's, smallest rear-bumper position (the radar's range is applied by :func:`radar`)."""
+    best = None
+    for vid in ls.vehicle.getIDList():
+        if vid == ego_id:
+            continue
+        lane = ls.vehicle.getLaneID(vid)
+        if lane not in lanes:
+            continue
+        front = rm.lane_offsets[lane] + ls.vehicle.getLanePosition(vid)
+        if front < ego_front_m:
+            continue
+        rear = front - ls.vehicle.getLength(vid)
+        if best is None or rear < best[1]:
+            best = (vid, rear, front)
+    if best is None:
+        return None
+    vid, rear, front = best
+    return VehicleState(front, rear, ls.vehicle.getSpeed(vid), ls.vehicle.getAcceleration(vid), vid)
 
 
 def radar(ego_front_m: float, lead: VehicleState | None, range_m: float) -> LeadObs | None:
@@ -48,7 +72,8 @@ def radar(ego_front_m: float, lead: VehicleState | None, range_m: float) -> Lead
     gap = lead.rear_m - ego_front_m
     if gap > range_m or lead.front_m < ego_front_m:
         return None
-    return LeadObs(gap_m=gap, speed_mps=lead.speed_mps, accel_mps2=lead.accel_mps2, position_m=lead.rear_m)
+    return LeadObs(gap_m=gap, speed_mps=lead.speed_mps, accel_mps2=lead.accel_mps2, position_m=lead.rear_m,
+                   vehicle_id=lead.vehicle_id)
 
 
 def v2i(scen: Scenario, t_s: float, ego_front_m: float, stop_lines: dict[str, float] | None = None) -> tuple[SignalObs, ...]:

@@ -117,14 +117,15 @@ def write_routes(path: Path, scen: Scenario, rm: RouteMap, departure_s: float, *
         entries.append((begin, 0, f'  <flow id="x_{rid}" type="cross" route="{rid}" begin="{begin:.1f}" '
                                   f'end="{horizon_s:.1f}" period="{period:.3f}" departSpeed="max" departPos="base"/>'))
         del k
+    lane = "" if rm.depart_lane is None else f' departLane="{rm.depart_lane}"'
     if scen.lead.enabled:
         entries.append((departure_s, 1, f'  <vehicle id="{LEAD_ID}" type="leadType" route="leadRoute" '
-                                        f'depart="{departure_s:.1f}" departPos="base" departSpeed="0"/>'))
+                                        f'depart="{departure_s:.1f}" departPos="base" departSpeed="0"{lane}/>'))
     if ego is not None:
         t = departure_s + scen.ego_depart_delay_s
         close = "/>" if not params else f">{params}\n  </vehicle>"
         entries.append((t, 2, f'  <vehicle id="{EGO_ID}" type="egoType" route="egoRoute" depart="{t:.1f}" '
-                              f'departPos="base" departSpeed="0"{close}'))
+                              f'departPos="base" departSpeed="0"{lane}{close}'))
     lines += [e[2] for e in sorted(entries, key=lambda e: (e[0], e[1]))]
     lines.append("</routes>")
     path.write_text("\n".join(lines) + "\n")
@@ -143,10 +144,14 @@ def sumo_session(rm: RouteMap, routes: Path, scen: Scenario, workdir: Path) -> I
     if loaded:
         raise SimulationError("another SUMO simulation is already running in this process")
     log = workdir / "sumo.log"
-    cmd = ["sumo", "-n", rm.net_file, "-a", rm.tls_file, "-r", str(routes),
+    user = scen.network.net_file is not None
+    route_files = ",".join([str(routes), *scen.traffic.route_files])
+    add_files = ",".join([rm.tls_file, *scen.traffic.additional_files])
+    cmd = ["sumo", "-n", rm.net_file, "-a", add_files, "-r", route_files,
            "--step-length", f"{STEP_S}", "--step-method.ballistic", "true", "--begin", "0", "--seed", str(scen.seed),
            "--time-to-teleport", "-1", "--collision.action", "warn", "--collision.check-junctions", "true",
-           "--collision.mingap-factor", "0", "--no-step-log", "true", "--no-warnings", "true",
+           "--collision.mingap-factor", "0", "--no-step-log", "true",
+           "--no-warnings", "false" if user else "true",  # a user network's warnings are shown
            "--duration-log.disable", "true", "--default.speeddev", "0", "--error-log", str(log)]
     try:
         ls.start(cmd)
