@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from ecotai import spat
 from ecotai.scenario import Signal
 from ecotai.spat import cycle_position, green_windows, signal_state, time_to_switch
 
@@ -47,3 +49,35 @@ def test_state_matches_windows(t, off):
     dt = time_to_switch(sig, t)
     assert 0.0 < dt <= max(sig.green_s, sig.yellow_s, sig.red_s) + 1e-6
     assert signal_state(sig, t + dt + 1e-3) != signal_state(sig, t + dt - 1e-3) or dt < 2e-3
+
+
+def test_multi_phase_program_with_two_green_windows():
+    """A network's own program: R 10, G 20, Y 3, R 17, G 15, Y 3, R 12 (cycle 80 s), offset 5 s."""
+    from ecotai.scenario import Phase
+
+    ph = tuple(Phase(d, c) for d, c in ((10, "R"), (20, "G"), (3, "Y"), (17, "R"), (15, "G"), (3, "Y"), (12, "R")))
+    sig = Signal(id="m", position_m=50.0, offset_s=5.0, phases=ph)
+    sig.check("test")
+    assert sig.cycle_s == pytest.approx(80.0) and sig.green_s == pytest.approx(20.0) and sig.yellow_s == 3.0
+    assert spat.signal_state(sig, 5.0) == "R" and spat.signal_state(sig, 15.0) == "G"
+    assert spat.signal_state(sig, 35.0) == "Y" and spat.signal_state(sig, 55.0) == "G"
+    assert spat.time_to_switch(sig, 15.0) == pytest.approx(20.0)
+    # the last red runs into the next cycle's first red: one 22 s red
+    assert spat.time_to_switch(sig, 73.0) == pytest.approx(22.0)
+    flat = [x for w in spat.green_windows(sig, 0.0, 170.0) for x in w]
+    assert flat == pytest.approx([15.0, 35.0, 52.0, 67.0, 95.0, 115.0, 132.0, 147.0])
+    flat = [x for w in spat.green_windows(sig, 20.0, 60.0, include_yellow=True) for x in w]
+    assert flat == pytest.approx([20.0, 38.0, 52.0, 60.0])
+    # agrees with a step-by-step reading of the states
+    for t in np.arange(0.0, 160.0, 0.1):
+        inside = any(a <= t < b for a, b in spat.green_windows(sig, 0.0, 200.0))
+        assert inside == (spat.signal_state(sig, t) == "G"), t
+
+
+def test_phases_without_green_are_rejected():
+    from ecotai.errors import ConfigError
+    from ecotai.scenario import Phase
+
+    sig = Signal(id="m", position_m=50.0, phases=(Phase(30.0, "R"), Phase(3.0, "Y")))
+    with pytest.raises(ConfigError, match="no green"):
+        sig.check("test.toml", "signals[0]")

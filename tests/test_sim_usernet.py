@@ -1,0 +1,203 @@
+"""Your own network: `ecotai scenario import`, driving lanes, the network's programs, traffic, bad input.
+
+The network is built here with netconvert (tests/usernet_build.py): two car lanes per direction
+beside a sidewalk (lane 0) and a bike lane (lane 1), an actuated light, a joined cluster crossed
+twice and multi-phase programs. Measuring on lane 0 (the sidewalk) fails these tests.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import gzip
+import json
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+from ecotai.cli.main import cli
+from usernet_build import ROUTE, build  # noqa: E402
+
+from ecotai.errors import EcotaiError
+from ecotai.scenario import load_scenario
+
+pytestmark = pytest.mark.sumo
+
+
+def _run(args):
+    return CliRunner().invoke(cli, args)
+
+
+@pytest.fixture(scope="module")
+def imported(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("usernet")
+    net = build(folder)
+    out = folder / "t.toml"
+    res = _run(["scenario", "import", str(net), "--from", "AJ1", "--to", "SE", "--out", str(out), "--json"])
+    assert res.exit_code == 0, res.output
+    return net, out, json.loads(res.stdout), res.stderr
+
+
+def test_import_measures_the_driving_lanes(imported):
+    import sumolib
+
+    net_file, out, info, _err = imported
+    assert info["route_edges"] == ROUTE
+    net = sumolib.net.readNet(str(net_file), withInternal=True)
+    # the car drives lane 2 (lane 0 is the sidewalk, lane 1 the bike lane)
+    assert not net.getLane("AJ1_0").allows("passenger") and net.getLane("AJ1_2").allows("passenger")
+    s = load_scenario(out)
+    j1 = next(g for g in s.signals if g.id == "J1")
+    assert j1.position_m == pytest.approx(net.getLane("AJ1_2").getLength(), abs=1e-3)
+    # length: lane 2 of every edge (it continues straight on) plus the internal lanes between
+    total = 0.0
+    for a, b in zip(ROUTE, [*ROUTE[1:], None], strict=True):
+        lane = net.getLane(f"{a}_2")
+        total += lane.getLength()
+        if b is not None:
+            conn = next(c for c in lane.getOutgoing() if c.getToLane().getID() == f"{b}_2")
+            total += net.getLane(conn.getViaLaneID()).getLength()
+    assert s.length_m == pytest.approx(total, abs=0.01)
+    assert s.length_m != pytest.approx(sum(net.getEdge(e).getLength() for e in ROUTE), abs=1.0)
+    assert s.segments[0].speed_limit_mps == pytest.approx(13.89)
+    assert s.segments[-1].speed_limit_mps == pytest.approx(16.67)
+    assert [t.id for t in s.stop_signs] == ["S"]
+    assert "no elevation" in out.read_text()
+
+
+def test_joined_cluster_is_one_light_with_two_stop_lines_and_multi_phase(imported):
+    _net, out, _info, err = imported
+    s = load_scenario(out)
+    c = [g for g in s.signals if g.tls_id == "C"]
+    assert len(c) == 2 and c[1].position_m - c[0].position_m == pytest.approx(20.0, abs=0.5)
+    # the incoming layout: the route's approach is red first, then green, yellow, red again
+    assert [p.state for p in c[0].phases] == ["R", "G", "Y", "R"]
+    assert c[0].cycle_s == pytest.approx(90.0)
+    assert "actuated program '0' runs at its nominal phase durations" in err
+
+
+def test_network_programs_run_unchanged_and_match_spat(imported):
+    from ecotai.sim import build_network
+    from ecotai.sim.check import check_network
+
+    net_file, out, _info, _err = imported
+    s = load_scenario(out)
+    rm = build_network(s, use_cache=False)
+    assert rm.depart_lane == 2 and rm.driving_lanes[0] == "AJ1_2"
+    assert rm.route_position("AJ1_0", 10.0) is None  # the sidewalk is not the route
+    orig = {t.get("id"): [(float(p.get("duration")), p.get("state")) for p in t.iter("phase")]
+            for t in ET.parse(net_file).getroot().iter("tlLogic")}
+    for t in ET.parse(rm.tls_file).getroot().iter("tlLogic"):
+        assert t.get("type") == "static"
+        assert [(float(p.get("duration")), p.get("state")) for p in t.iter("phase")] == orig[t.get("id")]
+    assert check_network(s, rm, duration_s=200.0)["spat_mismatches"] == 0
+    # cross flows on the lights' other approaches, never on the route
+    assert rm.cross_routes and all(r[1][0] not in ROUTE for r in rm.cross_routes)
+
+
+def test_retimed_light_uses_only_the_networks_own_phases(imported, tmp_path):
+    from ecotai.sim import build_network
+    from ecotai.sim.check import check_network
+
+    net_file, out, _info, _err = imported
+    text = out.read_text()
+    head, rest = text.split("[[signals]]\nid = \"J1\"", 1)
+    block, tail = rest.split("\n\n", 1)
+    block = "\n".join(x for x in block.splitlines() if not x.startswith(("phases", "offset_s")))
+    block += "\ncycle_s = 80.0\ngreen_s = 30.0\nyellow_s = 3.0\noffset_s = 5.0"
+    toml = tmp_path / "retimed.toml"
+    toml.write_text(head.replace('net_file = "t.net.xml"', f'net_file = "{net_file}"')
+                    + "[[signals]]\nid = \"J1\"" + block + "\n\n" + tail)
+    s = load_scenario(toml)
+    rm = build_network(s, use_cache=False)
+    own = {p.get("state") for t in ET.parse(net_file).getroot().iter("tlLogic") if t.get("id") == "J1"
+           for p in t.iter("phase")}
+    new = [p.get("state") for t in ET.parse(rm.tls_file).getroot().iter("tlLogic") if t.get("id") == "J1"
+           for p in t.iter("phase")]
+    assert set(new) <= own and not any(set(x) <= set("Gg") for x in new)
+    assert check_network(s, rm, duration_s=200.0)["spat_mismatches"] == 0
+
+
+@pytest.mark.slow
+def test_baseline_drives_the_multilane_route_with_its_own_traffic(imported, tmp_path):
+    """Lead off; two cars from a route file ahead of the ego in its lane: the first turns off at J1,
+    so the radar target changes to the second (an event), and the ego arrives without violations."""
+    from ecotai.controllers import make_controller
+    from ecotai.sim import run_simulation
+
+    net_file, out, _info, _err = imported
+    rou = tmp_path / "bg.rou.xml"
+    rou.write_text(
+        '<routes>\n  <vType id="bg" lcStrategic="-1" lcSpeedGain="0" lcKeepRight="0" lcCooperative="0"/>\n'
+        '  <route id="r1" edges="AJ1 J1s_out"/>\n  <route id="r2" edges="AJ1 J1C1 C1C2 C2S SE"/>\n'
+        '  <vehicle id="bg2" type="bg" depart="0" departLane="2" departPos="250" route="r2"/>\n'
+        '  <vehicle id="bg1" type="bg" depart="0" departLane="2" departPos="150" route="r1"/>\n</routes>\n')
+    text = out.read_text().replace('net_file = "t.net.xml"', f'net_file = "{net_file}"')
+    text += f'\n[lead]\nenabled = false\n\n[traffic]\nroute_files = ["{rou}"]\n'
+    toml = tmp_path / "bg.toml"
+    toml.write_text(text)
+    s = load_scenario(toml)
+    res = run_simulation(s, make_controller("baseline"), 0)
+    m = res.summary
+    assert m["completed"], m
+    assert (m["collisions"], m["red_light_violations"], m["stop_sign_violations"], m["spat_mismatches"]) == (0, 0, 0, 0)
+    changes = [e for e in res.events if e.kind == "radar_target"]
+    assert [e.detail.split(" (")[0] for e in changes] == ["radar target bg1 -> bg2"]
+
+
+# -- bad input -----------------------------------------------------------------
+
+
+def _bad(args, out: Path, *needles):
+    res = _run([*args, "--out", str(out)])
+    assert res.exit_code == 2, res.output
+    lines = [x for x in res.output.splitlines() if x.startswith("Error:")]
+    assert len(lines) == 1 and "Traceback" not in res.output, res.output
+    for n in needles:
+        assert n in lines[0], lines[0]
+    assert not out.exists() and not list(out.parent.glob(".import-*"))
+
+
+def test_bad_edges_and_program(imported, tmp_path):
+    net, _out, _info, _err = imported
+    o = tmp_path / "x.toml"
+    _bad(["scenario", "import", str(net), "--from", "AJ", "--to", "SE"], o, "'AJ'", "closest", "AJ1")
+    _bad(["scenario", "import", str(net), "--from", "path", "--to", "SE"], o, "'path'", "does not allow cars")
+    _bad(["scenario", "import", str(net), "--from", "SE", "--to", "AJ1"], o, "cannot be reached")
+    _bad(["scenario", "import", str(net), "--from", "AJ1", "--to", "SE", "--program", "nope"], o, "'nope'")
+
+
+def test_bad_files(tmp_path):
+    o = tmp_path / "x.toml"
+    corrupt = tmp_path / "c.net.xml"
+    corrupt.write_text('<net version="1.20">\n  <edge id="a" from="x" to="y">\n')
+    _bad(["scenario", "import", str(corrupt), "--from", "a", "--to", "a"], o, str(corrupt))
+    other = tmp_path / "o.net.xml"
+    other.write_text("<routes>\n  <vehicle id='v' depart='0'/>\n</routes>\n")
+    _bad(["scenario", "import", str(other), "--from", "a", "--to", "a"], o, "not a SUMO network")
+    notgz = tmp_path / "n.net.xml.gz"
+    notgz.write_text("<net/>")
+    _bad(["scenario", "import", str(notgz), "--from", "a", "--to", "a"], o, "not a gzip file")
+    badosm = tmp_path / "b.osm.gz"
+    badosm.write_bytes(b"plain")
+    _bad(["scenario", "import", "--osm", str(badosm), "--from", "a", "--to", "a"], o, "not a gzip file")
+
+
+def test_gzipped_network_imports(imported, tmp_path):
+    net, _out, _info, _err = imported
+    gz = tmp_path / "t.net.xml.gz"
+    gz.write_bytes(gzip.compress(net.read_bytes()))
+    res = _run(["scenario", "import", str(gz), "--from", "AJ1", "--to", "SE", "--out", str(tmp_path / "g.toml")])
+    assert res.exit_code == 0, res.output
+    assert load_scenario(tmp_path / "g.toml").network.net_file.endswith("t.net.xml.gz")
+
+
+def test_a_light_left_out_of_the_scenario_is_an_error(imported, tmp_path):
+    from ecotai.sim import build_network
+
+    net_file, out, _info, _err = imported
+    s = load_scenario(out)
+    drop = dataclasses.replace(s, signals=tuple(g for g in s.signals if g.id != "C#2"))
+    second = next(g for g in s.signals if g.id == "C#2").position_m
+    with pytest.raises(EcotaiError, match=f"traffic light 'C' at {second:.1f} m but no signal declares it"):
+        build_network(drop, use_cache=False)
