@@ -60,14 +60,14 @@ def test_multi_phase_program_with_two_green_windows():
     sig.check("test")
     assert sig.cycle_s == pytest.approx(80.0) and sig.green_s == pytest.approx(20.0) and sig.yellow_s == 3.0
     assert spat.signal_state(sig, 5.0) == "R" and spat.signal_state(sig, 15.0) == "G"
-    assert spat.signal_state(sig, 35.0) == "Y" and spat.signal_state(sig, 55.0) == "G"
+    assert spat.signal_state(sig, 35.0) == "Y" and spat.signal_state(sig, 56.0) == "G"
     assert spat.time_to_switch(sig, 15.0) == pytest.approx(20.0)
     # the last red runs into the next cycle's first red: one 22 s red
     assert spat.time_to_switch(sig, 73.0) == pytest.approx(22.0)
     flat = [x for w in spat.green_windows(sig, 0.0, 170.0) for x in w]
-    assert flat == pytest.approx([15.0, 35.0, 52.0, 67.0, 95.0, 115.0, 132.0, 147.0])
+    assert flat == pytest.approx([15.0, 35.0, 55.0, 70.0, 95.0, 115.0, 135.0, 150.0])
     flat = [x for w in spat.green_windows(sig, 20.0, 60.0, include_yellow=True) for x in w]
-    assert flat == pytest.approx([20.0, 38.0, 52.0, 60.0])
+    assert flat == pytest.approx([20.0, 38.0, 55.0, 60.0])
     # agrees with a step-by-step reading of the states
     for t in np.arange(0.0, 160.0, 0.1):
         inside = any(a <= t < b for a, b in spat.green_windows(sig, 0.0, 200.0))
