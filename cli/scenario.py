@@ -87,7 +87,10 @@ def build(name: str, no_cache: bool, as_json: bool) -> None:
 
     s = load_scenario(name)
     rm = build_network(s, use_cache=not no_cache)
+    for w in rm.net_warnings:
+        click.echo(f"Warning: SUMO: {w}", err=True)
     report = check_network(s, rm)
+    report["sumo_warnings"] = rm.net_warnings
     if as_json:
         echo_json(report)
         return

@@ -201,3 +201,22 @@ def test_a_light_left_out_of_the_scenario_is_an_error(imported, tmp_path):
     second = next(g for g in s.signals if g.id == "C#2").position_m
     with pytest.raises(EcotaiError, match=f"traffic light 'C' at {second:.1f} m but no signal declares it"):
         build_network(drop, use_cache=False)
+
+
+def test_sumo_network_warnings_are_shown(imported, tmp_path):
+    """An additional file with an all-green program: SUMO's unsafe-green warning reaches the build."""
+    from ecotai.sim import build_network
+
+    net_file, out, _info, _err = imported
+    n = len(next(t for t in ET.parse(net_file).getroot().iter("tlLogic") if t.get("id") == "J1")
+            .find("phase").get("state"))
+    add = tmp_path / "allg.add.xml"
+    add.write_text(f'<additional><tlLogic id="J1" type="static" programID="allg" offset="0">'
+                   f'<phase duration="30" state="{"G" * n}"/><phase duration="30" state="{"r" * n}"/>'
+                   "</tlLogic></additional>\n")
+    text = out.read_text().replace('net_file = "t.net.xml"', f'net_file = "{net_file}"')
+    toml = tmp_path / "w.toml"
+    toml.write_text(text + f'\n[traffic]\nadditional_files = ["{add}"]\n')
+    rm = build_network(load_scenario(toml), use_cache=False)
+    assert any("Unsafe green" in w for w in rm.net_warnings), rm.net_warnings
+    assert not build_network(load_scenario(out), use_cache=False).net_warnings

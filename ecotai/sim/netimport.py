@@ -207,7 +207,7 @@ def derive(net, edges: list[str], program: str | None, source: str):
             phases = P.route_phases(prog, c.link_index)
             seen[c.tls_id] = seen.get(c.tls_id, 0) + 1
             sid = c.tls_id if seen[c.tls_id] == 1 else f"{c.tls_id}#{seen[c.tls_id]}"
-            if not P.is_static(prog):
+            if not P.is_static(prog) and seen[c.tls_id] == 1:
                 warnings.append(f"light {c.tls_id}: {prog.getType()} program {prog._id!r} runs at its nominal "
                                 "phase durations")
             n_green = _n_green_windows(phases)

@@ -69,6 +69,8 @@ class RouteMap:
     """The driving path's lanes (internal ones included): the ego's lane; the radar sees vehicles on them."""
     depart_lane: int | None = None
     """Lane index the ego and the lead depart on (user networks: the driving lane of the first edge)."""
+    net_warnings: list[str] = field(default_factory=list)
+    """SUMO's warnings on loading a user network with its programs (shown by ``ecotai scenario build``)."""
 
     def route_position(self, lane_id: str, lane_pos_m: float) -> float | None:
         """Route position of a point on a lane; None when the lane is not on the route."""
@@ -390,12 +392,29 @@ def _build_user(scen: Scenario, folder: Path, key: str) -> RouteMap:
     local = folder / ("net.net.xml.gz" if net_file.name.endswith(".gz") else "net.net.xml")
     shutil.copy(net_file, local)
     cross = _user_cross_routes(scen, net, edges, tls_ids) if scen.traffic.cross_flows else []
+    warn = _sumo_load_warnings(local, tls_file, scen)
     all_offsets = {**w.side_offsets, **offsets}
     return RouteMap(net_file=str(local), tls_file=str(tls_file),
                     route_edges=edges, lead_edges=edges,
                     lane_offsets=all_offsets, route_length_m=length, stop_lines=stop_lines, tls_ids=tls_ids,
                     tls_link_index=link_index, cross_routes=cross, cache_key=key,
-                    driving_lanes=list(w.lanes), depart_lane=w.depart_lane)
+                    driving_lanes=list(w.lanes), depart_lane=w.depart_lane, net_warnings=warn)
+
+
+def _sumo_load_warnings(net_file: Path, tls_file: Path, scen: Scenario, limit: int = 20) -> list[str]:
+    """SUMO's warnings on loading the network, its programs and the scenario's additional files."""
+    cmd = [find_binary("sumo"), "-n", str(net_file), "-a", ",".join([*scen.traffic.additional_files, str(tls_file)]),
+           "--begin", "0", "--end", "1", "--no-step-log", "true", "--duration-log.disable", "true"]
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        raise EcotaiError(f"sumo failed to load {net_file}: {exc}") from None
+    lines = [x.strip() for x in (proc.stderr or "").splitlines() if x.strip()]
+    if proc.returncode != 0:
+        errs = [x for x in lines if x.startswith("Error")] or lines
+        raise EcotaiError(f"SUMO cannot load {scen.network.net_file}: {errs[-1] if errs else 'no output'}")
+    out = list(dict.fromkeys(x.removeprefix("Warning: ") for x in lines if x.startswith("Warning")))
+    return out[:limit] + ([f"... and {len(out) - limit} more"] if len(out) > limit else [])
 
 
 def _user_cross_routes(scen: Scenario, net, edges: list[str], tls_ids: dict[str, str]) -> list:

@@ -144,14 +144,12 @@ def sumo_session(rm: RouteMap, routes: Path, scen: Scenario, workdir: Path) -> I
     if loaded:
         raise SimulationError("another SUMO simulation is already running in this process")
     log = workdir / "sumo.log"
-    user = scen.network.net_file is not None
     route_files = ",".join([str(routes), *scen.traffic.route_files])
-    add_files = ",".join([rm.tls_file, *scen.traffic.additional_files])
+    add_files = ",".join([*scen.traffic.additional_files, rm.tls_file])  # ecotai's programs load last: SUMO runs them
     cmd = ["sumo", "-n", rm.net_file, "-a", add_files, "-r", route_files,
            "--step-length", f"{STEP_S}", "--step-method.ballistic", "true", "--begin", "0", "--seed", str(scen.seed),
            "--time-to-teleport", "-1", "--collision.action", "warn", "--collision.check-junctions", "true",
-           "--collision.mingap-factor", "0", "--no-step-log", "true",
-           "--no-warnings", "false" if user else "true",  # a user network's warnings are shown
+           "--collision.mingap-factor", "0", "--no-step-log", "true", "--no-warnings", "true",
            "--duration-log.disable", "true", "--default.speeddev", "0", "--error-log", str(log)]
     try:
         ls.start(cmd)
