@@ -220,3 +220,37 @@ def test_sumo_network_warnings_are_shown(imported, tmp_path):
     rm = build_network(load_scenario(toml), use_cache=False)
     assert any("Unsafe green" in w for w in rm.net_warnings), rm.net_warnings
     assert not build_network(load_scenario(out), use_cache=False).net_warnings
+
+
+def _osm(path: Path) -> None:
+    """A small OSM file: a 4-lane secondary road with two signalized cross streets."""
+    out = ['<?xml version="1.0" encoding="UTF-8"?>', '<osm version="0.6" generator="ecotai-test">']
+    main, nid = [], 1
+    for k in range(9):
+        tag = '<tag k="highway" v="traffic_signals"/>' if k in (3, 6) else ""
+        out.append(f'  <node id="{nid}" lat="52.0" lon="{13.0 + k * 0.0025:.5f}">{tag}</node>')
+        main.append(nid)
+        nid += 1
+    ways = ['  <way id="100">' + "".join(f'<nd ref="{n}"/>' for n in main)
+            + '<tag k="highway" v="secondary"/><tag k="lanes" v="4"/><tag k="maxspeed" v="50"/></way>']
+    for i, k in enumerate((3, 6)):
+        lon = 13.0 + k * 0.0025
+        out.append(f'  <node id="{nid}" lat="52.0015" lon="{lon:.5f}"/>')
+        out.append(f'  <node id="{nid + 1}" lat="51.9985" lon="{lon:.5f}"/>')
+        ways.append(f'  <way id="{200 + i}"><nd ref="{nid}"/><nd ref="{main[k]}"/><nd ref="{nid + 1}"/>'
+                    '<tag k="highway" v="residential"/></way>')
+        nid += 2
+    path.write_text("\n".join([*out, *ways, "</osm>"]) + "\n")
+
+
+def test_osm_import_builds_a_car_network_with_the_osm_tooling_options(tmp_path):
+    osm = tmp_path / "avenue.osm"
+    _osm(osm)
+    out = tmp_path / "avenue.toml"
+    res = _run(["scenario", "import", "--osm", str(osm), "--from", "100#0", "--to", "100#2", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    s = load_scenario(out)
+    assert Path(s.network.net_file).name == "avenue.net.xml.gz"
+    assert len(s.signals) == 2 and s.length_m == pytest.approx(1340.0, rel=0.05)
+    assert s.speed_limit_at(10.0) == pytest.approx(50 / 3.6, abs=0.01)
+    assert "actuated program" in res.stderr
