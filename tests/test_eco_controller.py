@@ -209,3 +209,40 @@ def test_replans_do_not_step_the_target(vehicle):
     assert len(on) > 20 and len(off) > 20
     assert off.max() > 0.2  # without the fade: a re-plan changes the commanded accel by > 2 m/s^2
     assert on.max() < 0.25 * off.max()
+
+
+class _Seen:
+    """A predictor that records the length of every history it is given."""
+
+    def __init__(self):
+        self.rows = []
+
+    def predict(self, history):
+        self.rows.append(len(history))
+        return np.ones(100)
+
+
+def test_a_new_radar_target_starts_a_new_history(vehicle):
+    """LeadObs.vehicle_id changes (a car turned in): the history restarts and the predictor gets the
+    short history (its constant-velocity fallback) until Th is filled; the same car never resets it."""
+    seen = _Seen()
+    c = EcoController(predictor="gru", settings=FAST, vehicle=vehicle, predictor_obj=seen)
+    c.reset(mini(), 0)
+
+    def obs(t, vid):
+        return Observation(time_s=t, position_m=100.0, speed_mps=8.0, accel_mps2=0.0, soc=0.55,
+                           lead=LeadObs(gap_m=30.0, speed_mps=8.0, accel_mps2=0.0, position_m=130.0,
+                                        vehicle_id=vid),
+                           signals=(), next_stop_sign_m=640.0, speed_limit_mps=13.4, grade=0.0)
+
+    for k in range(60):
+        c._update_history(obs(0.1 * k, "lead"))
+    c._forecast(obs(6.0, "lead"))
+    assert len(c.history) == c.n_hist and seen.rows[-1] == c.n_hist
+    c._update_history(obs(6.1, "x_cross.3"))
+    c._forecast(obs(6.1, "x_cross.3"))
+    assert len(c.history) == 1 and seen.rows[-1] == 1
+    for k in range(2, 2 + c.n_hist):
+        c._update_history(obs(6.0 + 0.1 * k, "x_cross.3"))
+    c._forecast(obs(6.0 + 0.1 * (1 + c.n_hist), "x_cross.3"))
+    assert seen.rows[-1] == c.n_hist

@@ -462,6 +462,8 @@ def build_network(scen: Scenario, *, use_cache: bool = True) -> RouteMap:
     h.update(json.dumps([asdict(s) for s in scen.signals], sort_keys=True).encode())
     h.update(json.dumps([asdict(s) for s in scen.stop_signs], sort_keys=True).encode())
     h.update(json.dumps(asdict(scen.traffic), sort_keys=True).encode())
+    for f in scen.traffic.additional_files:  # their programs / warnings are part of the build
+        h.update(Path(f).read_bytes())
     h.update(b"ecotai-network-v3")  # v3: driving lanes (not lane 0), the network's own programs
     key = h.hexdigest()[:16]
     folder = cache_dir() / "networks" / f"{scen.name}-{key}"
