@@ -254,3 +254,20 @@ def test_osm_import_builds_a_car_network_with_the_osm_tooling_options(tmp_path):
     assert len(s.signals) == 2 and s.length_m == pytest.approx(1340.0, rel=0.05)
     assert s.speed_limit_at(10.0) == pytest.approx(50 / 3.6, abs=0.01)
     assert "actuated program" in res.stderr
+
+
+def test_a_route_with_no_driving_lane_through(tmp_path):
+    """a_0 -> b_0 only, b_1 -> c_1 only: every path from a to c needs a lane change on b."""
+    import subprocess
+
+    (tmp_path / "n.nod.xml").write_text('<nodes><node id="1" x="0" y="0"/><node id="2" x="200" y="0"/>'
+                                        '<node id="3" x="400" y="0"/><node id="4" x="600" y="0"/></nodes>\n')
+    (tmp_path / "n.edg.xml").write_text(
+        "<edges>" + "".join(f'<edge id="{e}" from="{a}" to="{b}" numLanes="2" speed="13.9"/>'
+                            for e, a, b in (("a", 1, 2), ("b", 2, 3), ("c", 3, 4))) + "</edges>\n")
+    (tmp_path / "n.con.xml").write_text('<connections><connection from="a" to="b" fromLane="0" toLane="0"/>'
+                                        '<connection from="b" to="c" fromLane="1" toLane="1"/></connections>\n')
+    subprocess.run(["netconvert", "-n", "n.nod.xml", "-e", "n.edg.xml", "-x", "n.con.xml", "-o", "n.net.xml"],
+                   cwd=tmp_path, check=True, capture_output=True, timeout=120)
+    _bad(["scenario", "import", str(tmp_path / "n.net.xml"), "--from", "a", "--to", "c"], tmp_path / "n.toml",
+         "no driving lane of edge 'a' continues to 'b'")
