@@ -39,6 +39,8 @@ MIN_SPACING_M = 30.0
 """The scenario default for the spacing of distinct lights / stop signs [m]."""
 GRADE_LIMIT = 0.08
 """Largest grade a scenario segment allows [-]."""
+HEAD_BYTES = 65536
+"""How much of a file is read to tell a network (``<net``) from other XML (netconvert's header comments)."""
 
 
 @dataclass
@@ -46,12 +48,19 @@ class Imported:
     """The result of an import: the TOML text written and what it holds."""
 
     toml: str
+    """The scenario TOML as written."""
     out: Path
+    """Where it was written."""
     route_edges: list[str]
+    """The route (edge ids)."""
     length_m: float
+    """Route length on the driving lanes [m]."""
     signals: list[dict]
+    """One entry per signal stop line (id, tls_id, program_id, link, position_m, offset_s, phases, ...)."""
     stop_signs: list[dict]
+    """One entry per stop sign (id, position_m, junction type)."""
     warnings: list[str] = field(default_factory=list)
+    """What had to be approximated, one line each."""
 
 
 def _check_file(path: Path) -> None:
@@ -64,13 +73,15 @@ def _check_file(path: Path) -> None:
             raise EcotaiError(f"{path}: ends in .gz but is not a gzip file")
         try:
             with gzip.open(path, "rb") as fh:
-                text = fh.read(4096)
+                text = fh.read(HEAD_BYTES)
         except OSError as exc:
             raise EcotaiError(f"{path}: not a readable gzip file ({exc})") from None
     else:
         with path.open("rb") as fh:
-            text = fh.read(4096)
-    if b"<net" not in text and b"<osm" not in text:
+            text = fh.read(HEAD_BYTES)
+    if b"<net" not in text:
+        if b"<osm" in text:
+            raise EcotaiError(f"{path}: an OpenStreetMap file, not a SUMO network (use --osm {path.name})")
         raise EcotaiError(f"{path}: not a SUMO network (no <net> element at its start)")
 
 
@@ -166,6 +177,8 @@ def _segments(net, w: L.PathWalk, warnings: list[str]) -> tuple[list[tuple[float
         raw.append([a, b, round(w.speeds[lid], 2), round(grade, 3)])
     if any(abs(r[3]) > GRADE_LIMIT for r in raw):
         warnings.append(f"grade beyond +-{GRADE_LIMIT:g} on the route, clipped to it")
+    if any(not 1.0 <= r[2] <= 40.0 for r in raw):
+        warnings.append("lane speeds outside 1..40 m/s on the route, clipped to that range")
     segs: list[list[float]] = []
     for a, b, v, g in raw:
         v = min(max(v, 1.0), 40.0)

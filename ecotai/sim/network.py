@@ -343,7 +343,7 @@ def _build_user(scen: Scenario, folder: Path, key: str) -> RouteMap:
         want = s.tls_id or s.id
         match = [k for k, c in enumerate(tl_ends) if c.tls_id == want and k not in used]
         if not match:
-            raise ConfigError(src, f"signals[{i}]", f"no traffic light {want!r} on the route (left)",
+            raise ConfigError(src, f"signals[{i}]", f"no traffic light {want!r} on the route (or not at another stop line)",
                               "route traffic lights at " + ", ".join(f"{c.stop_line_m:.1f} m ({c.tls_id})"
                                                                      for c in tl_ends))
         k = min(match, key=lambda k: abs(tl_ends[k].stop_line_m - s.position_m))
