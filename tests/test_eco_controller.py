@@ -239,9 +239,11 @@ def test_a_new_radar_target_starts_a_new_history(vehicle):
         c._update_history(obs(0.1 * k, "lead"))
     c._forecast(obs(6.0, "lead"))
     assert len(c.history) == c.n_hist and seen.rows[-1] == c.n_hist
+    n_calls = len(seen.rows)
     c._update_history(obs(6.1, "x_cross.3"))
-    c._forecast(obs(6.1, "x_cross.3"))
-    assert len(c.history) == 1 and seen.rows[-1] == 1
+    f = c._forecast(obs(6.1, "x_cross.3"))
+    assert len(c.history) == 1 and len(seen.rows) == n_calls  # constant velocity, not the GRU-ED
+    assert np.all(f.pred_speed_mps == 8.0) and len(f.pred_speed_mps) == round(FAST.tp_s / 0.1)
     for k in range(2, 2 + c.n_hist):
         c._update_history(obs(6.0 + 0.1 * k, "x_cross.3"))
     c._forecast(obs(6.0 + 0.1 * (1 + c.n_hist), "x_cross.3"))

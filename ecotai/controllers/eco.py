@@ -293,10 +293,13 @@ class EcoController:
             new_target = self._target_changed and 0 < len(h) < self.n_hist
             if len(h) >= self.n_hist:
                 self._target_changed = False
-            if len(h) < self.n_hist and not new_target:  # (a new target: the predictor's CV fallback)
+            if len(h) < self.n_hist and not new_target:
                 pad = np.repeat(h[:1], self.n_hist - len(h), axis=0)
                 h = np.vstack([pad, h])
-            pred = np.asarray(self.pred.predict(h), float)
+            if new_target:  # another car: constant velocity until its own Th of history is filled
+                pred = np.full(int(round(self.settings.tp_s / HISTORY_DT_S)), max(float(obs.lead.speed_mps), 0.0))
+            else:
+                pred = np.asarray(self.pred.predict(h), float)
             if obs.lead.speed_mps < self.settings.standing_lead_mps:
                 # a standing lead: when it starts is not in its own history (the GRU-ED predicts
                 # the average start-up, which held beyond Tp reads as a lead creeping away)

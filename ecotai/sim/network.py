@@ -443,7 +443,7 @@ def _user_cross_routes(scen: Scenario, net, edges: list[str], tls_ids: dict[str,
             if not conns:
                 continue
             best = next((c for c in conns if c.getDirection() == "s"), conns[0])
-            rid = f"x_{tid}_{e.getID()}".replace(" ", "_")
+            rid = f"{tid}_{e.getID()}".replace(" ", "_")
             out.append((rid, [e.getID(), best.getTo().getID()], vph))
     return out
 
