@@ -15,6 +15,9 @@ from ecotai.cli.common import echo_json, parse_int_range
 @click.option("--departures", default="0-4", show_default=True, help="Departure indices, e.g. 0-4 or 0,2.")
 @click.option("--controllers", default="baseline,glosa,eco+cv,eco+gru,eco+oracle", show_default=True,
               help="Comma-separated controller[+predictor] list.")
+@click.option("--driver", default=None,
+              help="Human-driver model of the lead and the baseline ego: idm, idm-noise, idm-sampled, krauss "
+                   "[default: the scenario's lead.human_model].")
 @click.option("--jobs", type=click.IntRange(min=1), default=None,
               help="Worker processes [default: the CPU count, at most 4].")
 @click.option("--csv", "csv_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
@@ -23,7 +26,8 @@ from ecotai.cli.common import echo_json, parse_int_range
               help="Folder for the PNG figures [default: recordings/compare-<scenario>/].")
 @click.option("--no-plots", is_flag=True, help="Skip the figures.")
 @click.option("--json", "as_json", is_flag=True, help='Print {"runs": [...], "averages": [...]} as JSON.')
-def compare(scenario_name: str, departures: str, controllers: str, jobs: int | None, csv_path: Path | None,
+def compare(scenario_name: str, departures: str, controllers: str, driver: str | None, jobs: int | None,
+            csv_path: Path | None,
             plot_dir: Path | None, no_plots: bool, as_json: bool) -> None:
     """Run every controller for every departure and print the comparison table.
 
@@ -37,6 +41,7 @@ def compare(scenario_name: str, departures: str, controllers: str, jobs: int | N
     Example:
       ecotai compare --scenario route19 --departures 0-4
       ecotai compare --departures 0 --controllers baseline,eco+gru --json
+      ecotai compare --departures 0-4 --controllers baseline,eco+gru --driver krauss
     """
     import sys
 
@@ -47,6 +52,10 @@ def compare(scenario_name: str, departures: str, controllers: str, jobs: int | N
     from ecotai.scenario import load_scenario
 
     scen = load_scenario(scenario_name)
+    if driver is not None:
+        from ecotai.drivers import with_human_model
+
+        scen = with_human_model(scen, driver)
     deps = parse_int_range(departures, "--departures")
     for d in deps:
         scen.departure_s(d)

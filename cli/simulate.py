@@ -75,6 +75,9 @@ def _print_summary(s: dict) -> None:
               help="Controller: baseline (human-like SUMO driver), glosa (SUMO's GLOSA device), or a registered one.")
 @click.option("--predictor", default=DEFAULT_PREDICTOR, help="Lead-speed predictor for controllers that take one.")
 @click.option("--departure", default="0", show_default=True, help="Departure index, or a list/range like 0-4.")
+@click.option("--driver", default=None,
+              help="Human-driver model of the lead and the baseline ego: idm, idm-noise, idm-sampled, krauss "
+                   "[default: the scenario's lead.human_model].")
 @click.option("--record", "record", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Write a Rerun recording (.rrd) here (one departure only).")
 @click.option("--no-record", is_flag=True, help="Do not write a recording even where one is the default.")
@@ -83,8 +86,8 @@ def _print_summary(s: dict) -> None:
 @click.option("--log-dp", is_flag=True,
               help="Also record the MPC's cost-to-go slice (boundary x velocity), decimated.")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary (a list for several departures) as JSON.")
-def simulate(scenario_name: str, controller: str, predictor: str | None, departure: str, record: Path | None,
-             no_record: bool, wall_limit: float, log_dp: bool, as_json: bool) -> None:
+def simulate(scenario_name: str, controller: str, predictor: str | None, departure: str, driver: str | None,
+             record: Path | None, no_record: bool, wall_limit: float, log_dp: bool, as_json: bool) -> None:
     """Drive the ego behind the human-driven lead car through a SUMO scenario.
 
     Prints fuel, travel time, SoC and the safety monitors (collisions, red-light
@@ -102,6 +105,7 @@ def simulate(scenario_name: str, controller: str, predictor: str | None, departu
       ecotai simulate --controller eco --predictor cv --departure 1 --json
       ecotai simulate --controller glosa --departure 2 --json
       ecotai simulate --controller baseline --departure 0-4 --json
+      ecotai simulate --controller baseline --driver krauss --json
       ecotai simulate --controller baseline --record recordings/base0.rrd
       ecotai simulate --predictor cv --log-dp --record recordings/eco-cv-dp.rrd
     """
@@ -109,6 +113,10 @@ def simulate(scenario_name: str, controller: str, predictor: str | None, departu
     from ecotai.scenario import load_scenario
 
     scen = load_scenario(scenario_name)
+    if driver is not None:
+        from ecotai.drivers import with_human_model
+
+        scen = with_human_model(scen, driver)
     deps = parse_int_range(departure, "--departure")
     for d in deps:
         scen.departure_s(d)  # validates the index

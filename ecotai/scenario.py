@@ -137,7 +137,8 @@ class DriverModel:
     delta: float = param(4.0, "-", low=1.0, high=8.0)
     """IDM acceleration exponent [-]."""
     sigma: float = param(0.0, "-", low=0.0, high=1.0)
-    """Krauss dawdling [-]; > 0 draws from SUMO's lane streams (couples vehicles on a lane)."""
+    """Krauss dawdling [-]: each step the speed drops by up to sigma * accel * dt; drawn from the trip's
+    own NumPy stream (SUMO itself gets sigma 0: its lane RNGs are shared between cars)."""
     action_step_s: float = param(0.5, "s", low=0.1, high=2.0)
     """Reaction / action step length [s] (multiple of the 0.1 s step)."""
     speed_factor: float = param(1.0, "-", low=0.7, high=1.3)
@@ -148,6 +149,15 @@ class DriverModel:
     """Correlation time of the desired-speed fluctuation [s]."""
     length_m: float = param(4.8, "m", low=2.0, high=20.0)
     """Vehicle length [m]."""
+    accel_noise_std_mps2: float = param(0.0, "m/s^2", low=0.0, high=2.0)
+    """Stationary standard deviation of an Ornstein-Uhlenbeck acceleration noise added to the
+    model's acceleration [m/s^2] (0 = none; the ``idm-noise`` driver sets it)."""
+    accel_noise_tau_s: float = param(1.2, "s", low=0.1, high=30.0)
+    """Correlation time of the acceleration noise [s]."""
+
+
+HUMAN_MODELS = ("idm", "idm-noise", "idm-sampled", "krauss")
+"""Human-driver models of the lead and the baseline ego (``ecotai.drivers.human_driver``)."""
 
 
 @dataclass(frozen=True)
@@ -158,6 +168,9 @@ class LeadCar:
     """Whether the lead car runs (tests switch it off to drive the ego alone)."""
     driver: DriverModel = DriverModel()
     """Its driver model."""
+    human_model: str = param("idm", choices=HUMAN_MODELS)
+    """Which human-driver model drives the lead and the baseline ego: ``idm`` = ``driver`` as given;
+    the others derive from it per seed (``ecotai.drivers``)."""
 
 
 @dataclass(frozen=True)

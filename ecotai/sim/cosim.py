@@ -33,6 +33,7 @@ import numpy as np
 
 from ecotai import spat
 from ecotai.cycles import fuel_l_per_100km
+from ecotai.drivers import human_driver
 from ecotai.errors import EcotaiError
 from ecotai.scenario import Scenario
 from ecotai.sim import sumo as S
@@ -67,21 +68,22 @@ class _Trip:
     def __init__(self, scen: Scenario, rm: RouteMap, departure_index: int):
         self.scen, self.rm, self.dep = scen, rm, departure_index
         self.t_dep = scen.departure_s(departure_index)
-        self.lead_noise = S.SpeedNoise(scen.lead.driver, S.noise_rng(scen, departure_index, 1))
+        self.lead_driver = human_driver(scen)
+        self.lead_noise = S.driver_noise(self.lead_driver, scen, departure_index, 1)
         self.lead_in = False
         self.lead_gone = False
 
     def step_lead_noise(self, ls, present: set[str]) -> None:
         if S.LEAD_ID in present:
             self.lead_in = True
-            ls.vehicle.setSpeedFactor(S.LEAD_ID, self.lead_noise.step(S.STEP_S))
+            self.lead_noise.apply(ls, S.LEAD_ID, S.STEP_S)
         elif self.lead_in:
             self.lead_gone = True
 
     def lead_state(self, ls) -> VehicleState | None:
         if not self.lead_in or self.lead_gone:
             return None
-        return read_vehicle(ls, self.rm, S.LEAD_ID, self.scen.lead.driver.length_m)
+        return read_vehicle(ls, self.rm, S.LEAD_ID, self.lead_driver.length_m)
 
 
 def _horizon(scen: Scenario, t_dep: float) -> float:
@@ -118,7 +120,7 @@ def run_simulation(scenario: Scenario, controller, departure_index: int = 0, rec
     if sumo_driven and driver is None:
         raise EcotaiError(f"controller {controller.name!r} uses the SUMO driver but gave no sumo_driver")
     plant = _make_plant(vehicle)
-    ego_noise = (S.SpeedNoise(driver.driver, S.noise_rng(scenario, departure_index, 2))
+    ego_noise = (S.driver_noise(driver.driver, scenario, departure_index, 2)
                  if driver is not None and driver.speed_noise else None)
     log = RunLog.open(recorder)
     work = Path(tempfile.mkdtemp(prefix="ecotai-sumo-"))
@@ -243,7 +245,7 @@ def _loop(ls, trip, controller, plant, st0, ego_noise, sumo_driven, mon, lead_mo
         trip.step_lead_noise(ls, present)
         if sumo_driven:
             if ego_noise is not None and S.EGO_ID in present:
-                ls.vehicle.setSpeedFactor(S.EGO_ID, ego_noise.step(dt))
+                ego_noise.apply(ls, S.EGO_ID, dt)
             ls.simulationStep()
         else:
             st = plant.step(cmd.target_speed_mps, dt, scen.grade_at(st.position_m), cmd.bsg_torque_nm)
@@ -341,7 +343,7 @@ def _summary(scen, controller, dep, trip, st0, st, ego_start, info, mon, lead_mo
     fuel = (st.fuel_g - st0.fuel_g) if st is not None else math.nan
     travel = t_end - ego_start if ego_start is not None else math.nan
     return {
-        "scenario": scen.name, "controller": controller.name, "predictor": getattr(controller, "predictor", None),
+        "scenario": scen.name, "driver": scen.lead.human_model, "controller": controller.name, "predictor": getattr(controller, "predictor", None),
         "departure": dep, "depart_time_s": trip.t_dep, "ego_start_time_s": ego_start, "arrive_time_s": t_end,
         "status": info["status"], "completed": info["status"] == "arrived",
         "fuel_g": float(fuel), "travel_time_s": float(travel), "distance_m": float(dist),

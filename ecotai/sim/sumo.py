@@ -17,6 +17,7 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
+from ecotai.drivers import human_driver
 from ecotai.errors import EcotaiError
 from ecotai.scenario import DriverModel, Scenario
 from ecotai.sim.network import RouteMap, find_binary
@@ -64,7 +65,7 @@ def _vtype(vid: str, d: DriverModel, *, length_m: float, max_speed: float = 60.0
     if d.model == "IDM":
         attrs["delta"] = d.delta
     else:
-        attrs["sigma"] = d.sigma
+        attrs["sigma"] = 0.0  # dawdling comes from the trip's own stream (DriverNoise), never SUMO's RNG
     body = " ".join(f"{k}={quoteattr(str(v))}" for k, v in attrs.items())
     return f"  <vType {body}{extra}/>"
 
@@ -88,7 +89,7 @@ def write_routes(path: Path, scen: Scenario, rm: RouteMap, departure_s: float, *
     ``--collision.mingap-factor 0``).
     """
     lines = ["<routes>", _vtype("cross", CROSS_DRIVER, length_m=CROSS_DRIVER.length_m)]
-    lead = scen.lead.driver
+    lead = human_driver(scen)
     lines.append(_vtype("leadType", lead, length_m=lead.length_m))
     params = ""
     if ego == "plant":
@@ -196,3 +197,52 @@ class SpeedNoise:
 def noise_rng(scen: Scenario, departure_index: int, stream: int) -> np.random.Generator:
     """Seeded generator of one noise stream (1 = lead, 2 = baseline ego)."""
     return np.random.default_rng([scen.seed, departure_index, stream])
+
+
+class DriverNoise:
+    """A human driver's imperfection in SUMO, every draw from the trip's own NumPy streams.
+
+    - desired speed: :class:`SpeedNoise` on the speed factor (the stream ``rng``, as before);
+    - acceleration noise (``accel_noise_std_mps2`` > 0): an Ornstein-Uhlenbeck acceleration xi
+      (std, ``accel_noise_tau_s``) added to the model's speed after each step as xi * dt
+      (``setPreviousSpeed``; not while standing). SUMO's position of that step keeps the model's
+      speed: the noise enters the position one step later (|xi| dt^2 / 2 <= 0.7 cm a step, zero mean);
+    - Krauss dawdling (``sigma`` > 0; SUMO runs Krauss with sigma 0): with u ~ U(0, 1) per step the
+      acceleration limit becomes accel (1 - sigma u) and the desired speed drops by
+      sigma accel dt u, so the next speed is SUMO's min(v + accel dt, v_max) - sigma accel dt u as in
+      Krauss's dawdle; where the safe speed (leader, stop line) binds it is not dawdled below.
+    The extra streams are children of ``[seed, departure, stream]`` (``noise_rng``), so ``idm``
+    runs draw exactly what they drew before these models existed.
+    """
+
+    def __init__(self, d: DriverModel, rng: np.random.Generator, key: tuple[int, ...]):
+        self.speed = SpeedNoise(d, rng)
+        self.accel = d.accel_mps2
+        self.sigma = d.sigma if d.model == "Krauss" else 0.0
+        self.dawdle_rng = np.random.default_rng([*key, 1]) if self.sigma > 0 else None
+        self.xi_std, self.xi_tau = d.accel_noise_std_mps2, d.accel_noise_tau_s
+        self.xi_rng = np.random.default_rng([*key, 2]) if self.xi_std > 0 else None
+        self.xi = self.xi_std * float(self.xi_rng.standard_normal()) if self.xi_rng is not None else 0.0
+
+    def apply(self, ls, vid: str, dt_s: float) -> None:
+        """Set this step's speed factor (and acceleration limit / speed) of vehicle ``vid``."""
+        factor = self.speed.step(dt_s)
+        if self.dawdle_rng is not None:
+            u = float(self.dawdle_rng.random())
+            lane_speed = ls.lane.getMaxSpeed(ls.vehicle.getLaneID(vid))
+            if lane_speed > 0:
+                factor = max(0.1, factor - self.sigma * self.accel * dt_s * u / lane_speed)
+            ls.vehicle.setAccel(vid, self.accel * (1.0 - self.sigma * u))
+        ls.vehicle.setSpeedFactor(vid, factor)
+        if self.xi_rng is not None:
+            a = dt_s / self.xi_tau
+            self.xi += -self.xi * a + self.xi_std * math.sqrt(2 * a) * float(self.xi_rng.standard_normal())
+            self.xi = min(max(self.xi, -3 * self.xi_std), 3 * self.xi_std)
+            v = ls.vehicle.getSpeed(vid)
+            if v > 0:
+                ls.vehicle.setPreviousSpeed(vid, max(0.0, v + self.xi * dt_s), ls.vehicle.getAcceleration(vid))
+
+
+def driver_noise(d: DriverModel, scen: Scenario, departure_index: int, stream: int) -> DriverNoise:
+    """The :class:`DriverNoise` of stream ``stream`` (1 = lead, 2 = baseline ego) of a trip."""
+    return DriverNoise(d, noise_rng(scen, departure_index, stream), (scen.seed, departure_index, stream))
