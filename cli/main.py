@@ -26,6 +26,7 @@ COMMANDS: dict[str, str] = {
     "simulate": "ecotai.cli.simulate:simulate",
     "compare": "ecotai.cli.compare:compare",
     "scale": "ecotai.cli.scale:scale",
+    "study": "ecotai.cli.study:study",
 }
 
 
