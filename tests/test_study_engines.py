@@ -92,3 +92,11 @@ def test_killed_and_resumed_study_has_every_trip_once(spec, local_two, tmp_path)
     want = {k: {c: v for c, v in r.items() if c not in ("code_version",)} for k, r in local_two.items()}
     assert got == want
     assert (out / "summary.csv").read_text().startswith("scenario,driver,controller")
+
+
+def test_local_workers_keep_stdout_clean_for_json():
+    """Taichi and libsumo print on the worker's fd 1; the worker sends it to stderr."""
+    code = ("from ecotai.study.engines import _worker_init; _worker_init(); print('py'); "
+            "import os; os.write(1, b'fd')")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0 and r.stdout == "" and "py" in r.stderr and "fd" in r.stderr

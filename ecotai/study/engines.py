@@ -32,6 +32,15 @@ def _order(trips: list[Trip]) -> list[Trip]:
     return sorted(trips, key=lambda t: t.controller != "eco")
 
 
+def _worker_init() -> None:
+    """A local worker's stdout goes to stderr (Taichi and libsumo print there), keeping ``--json`` clean."""
+    import sys
+
+    sys.stdout.flush()
+    os.dup2(2, 1)
+    sys.stdout = sys.stderr
+
+
 def run_local(trips: Iterable[Trip], settings_hash: str, version: str, jobs: int = 1) -> Iterator[dict]:
     """Run the trips in ``jobs`` spawned worker processes; yield rows as they finish."""
     import multiprocessing as mp
@@ -41,7 +50,8 @@ def run_local(trips: Iterable[Trip], settings_hash: str, version: str, jobs: int
     if not trips:
         return
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    with ProcessPoolExecutor(max_workers=max(1, jobs), mp_context=mp.get_context("spawn")) as ex:
+    with ProcessPoolExecutor(max_workers=max(1, jobs), mp_context=mp.get_context("spawn"),
+                             initializer=_worker_init) as ex:
         futs = [ex.submit(run_trip, t, settings_hash, version) for t in trips]
         try:
             for f in as_completed(futs):
