@@ -93,3 +93,14 @@ def test_cli_rejects_an_unknown_driver():
                                  "--no-record", "--json"])
     assert r.exit_code == 2 and "Error:" in r.output and "human-driver model" in r.output
     assert set(HUMAN_MODELS) == {"idm", "idm-noise", "idm-sampled", "krauss"}
+
+
+def test_scenario_lead_section_names_the_model(tmp_path):
+    text = MINI.read_text().replace("[lead.driver]", '[lead]\nhuman_model = "krauss"\n[lead.driver]')
+    p = tmp_path / "k.toml"
+    p.write_text(text)
+    s = load_scenario(p)
+    assert s.lead.human_model == "krauss" and human_driver(s).model == "Krauss"
+    p.write_text(text.replace('"krauss"', '"gipps"'))
+    with pytest.raises(ConfigError, match="lead.human_model"):
+        load_scenario(p)
