@@ -28,8 +28,12 @@ CONNECT_TIMEOUT_S = 25.0
 
 
 def _order(trips: list[Trip]) -> list[Trip]:
-    """Longest trips first (eco runs), so the workers stay busy to the end."""
-    return sorted(trips, key=lambda t: t.controller != "eco")
+    """Trips of the same coordinates together (so a stopped study leaves complete pairs), the longest
+    (eco) first within each, in the study's enumeration order."""
+    first: dict[tuple, int] = {}
+    for i, t in enumerate(trips):
+        first.setdefault((t.scenario, t.driver, t.seed, t.departure), i)
+    return sorted(trips, key=lambda t: (first[(t.scenario, t.driver, t.seed, t.departure)], t.controller != "eco"))
 
 
 def _worker_init() -> None:
