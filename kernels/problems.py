@@ -17,7 +17,7 @@ Index conventions:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
@@ -252,6 +252,23 @@ class ShortTermProblem(_StagedArrays):
         return self
 
 
+def used_profiles(p):
+    """(problem with only the stage profiles its stages use, the kept profile indices).
+
+    The same problem for every sweep (the tables are indexed through ``stage_profile``);
+    the derived tables are then built for the used profiles only.
+    """
+    prof = np.asarray(p.stage_profile)
+    keep, remap = np.unique(prof, return_inverse=True)
+    if keep.size == np.shape(p.stage_cost)[0]:
+        return p, keep
+    kw = dict(stage_cost=np.asarray(p.stage_cost)[keep], stage_dsoc=np.asarray(p.stage_dsoc)[keep],
+              stage_profile=remap.astype(np.int32).reshape(prof.shape))
+    if p.stage_dt is not None:
+        kw["stage_dt"] = np.asarray(p.stage_dt)[keep]
+    return replace(p, **kw), keep
+
+
 def _validate_common(p, src: str, nt: int) -> None:
     v = _arr(p.v_grid, float)
     s = _arr(p.soc_grid, float)
@@ -325,3 +342,14 @@ class ShortTermSolution:
     """Backend that computed it (e.g. ``x64``, ``cuda``, ``numpy``)."""
     solve_s: float = 0.0
     """Wall time of the solve [s] (including transfers)."""
+    reach: object = None
+    """The ``ecotai.kernels.reach.ReachSet`` swept when solved from a start state (J is exact
+    on its nodes and +inf elsewhere); None for a full sweep."""
+
+    @property
+    def states_swept(self) -> int:
+        """(i, s, t) states the sweep evaluated (all N x nv x ns x nt for a full sweep)."""
+        if self.reach is not None:
+            return self.reach.states_swept
+        n, nv, ns, nt = self.policy.shape
+        return n * nv * ns * nt

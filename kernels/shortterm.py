@@ -28,7 +28,14 @@ from ecotai.errors import ConfigError
 
 from . import backend
 from .longterm import from_device, to_device
-from .problems import MAX_STATES, POLICY_INFEASIBLE, ShortTermProblem, ShortTermSolution
+from .problems import (
+    MAX_STATES,
+    POLICY_INFEASIBLE,
+    ShortTermProblem,
+    ShortTermSolution,
+    used_profiles,
+)
+from .reach import full_set, reachable_set, work_items
 from .tables import index_weights, lead_ok_mask, move_ok_mask, sweep_tables, terminal_values
 
 ti = backend.import_taichi()
@@ -47,16 +54,14 @@ def _move_chunk(J: nd(ndim=2), pol: nd(ndim=2), nv: ti.i32, ns: ti.i32, k: ti.i3
                 s_lo2: nd(ndim=4), s_w: nd(ndim=4), s_first: nd(ndim=4), s_stop: nd(ndim=4),
                 t_lo: nd(ndim=3), t_lo2: nd(ndim=3), t_w: nd(ndim=3), t_first: nd(ndim=3),
                 t_stop: nd(ndim=3), move_ok: nd(ndim=2), lead_ok: nd(ndim=3), big: float,
-                thresh: float, tchunk: ti.i32):
-    nt = J.shape[1]
+                thresh: float, wi: nd(ndim=1), wta: nd(ndim=1), wtb: nd(ndim=1), w0: ti.i32, nw: ti.i32):
     no, nu = cost.shape[2], cost.shape[3]
-    nch = (nt + tchunk - 1) // tchunk
-    for item in range(nv * ns * nch):
-        i = item // (ns * nch)
-        r = item - i * (ns * nch)
-        s = r // nch
-        ta = (r - s * nch) * tchunk
-        tb = ti.min(ta + tchunk, nt)
+    for item in range(nw * ns):
+        w = item // ns
+        s = item - w * ns
+        i = wi[w0 + w]
+        ta = wta[w0 + w]
+        tb = wtb[w0 + w]
         # Local accumulators: no stores to ndarrays in the hot loop, so LLVM keeps the
         # array pointers in registers and vectorizes the contiguous t loop.
         acc = ti.Vector([big] * TB)
@@ -115,16 +120,15 @@ def _move_rows(J: nd(ndim=2), pol: nd(ndim=2), nv: ti.i32, ns: ti.i32, k: ti.i32
                s_lo: nd(ndim=4), s_lo2: nd(ndim=4), s_w: nd(ndim=4), s_first: nd(ndim=4),
                s_stop: nd(ndim=4), t_lo: nd(ndim=3), t_lo2: nd(ndim=3), t_w: nd(ndim=3),
                t_first: nd(ndim=3), t_stop: nd(ndim=3), d_min: nd(ndim=3), d_max: nd(ndim=3),
-               move_ok: nd(ndim=2), lead_ok: nd(ndim=3), big: float, thresh: float, tchunk: ti.i32):
-    nt = J.shape[1]
+               move_ok: nd(ndim=2), lead_ok: nd(ndim=3), big: float, thresh: float, wi: nd(ndim=1),
+               wta: nd(ndim=1), wtb: nd(ndim=1), w0: ti.i32, nw: ti.i32):
     no, nu = cost.shape[2], cost.shape[3]
-    nch = (nt + tchunk - 1) // tchunk
-    for item in range(nv * ns * nch):
-        i = item // (ns * nch)
-        r = item - i * (ns * nch)
-        s = r // nch
-        ta = (r - s * nch) * tchunk
-        tb = ti.min(ta + tchunk, nt)
+    for item in range(nw * ns):
+        w = item // ns
+        s = item - w * ns
+        i = wi[w0 + w]
+        ta = wta[w0 + w]
+        tb = wtb[w0 + w]
         acc = ti.Vector([big] * TR)
         arg = ti.Vector([-1] * TR, dt=ti.i32)
         jt = ti.Vector([0.0] * (TR * RMAX))
@@ -177,14 +181,15 @@ def _move_point(J: nd(ndim=2), pol: nd(ndim=2), nv: ti.i32, ns: ti.i32, k: ti.i3
                 s_lo: nd(ndim=4), s_lo2: nd(ndim=4), s_w: nd(ndim=4), s_first: nd(ndim=4),
                 s_stop: nd(ndim=4), t_lo: nd(ndim=3), t_lo2: nd(ndim=3), t_w: nd(ndim=3),
                 t_first: nd(ndim=3), t_stop: nd(ndim=3), move_ok: nd(ndim=2), lead_ok: nd(ndim=3),
-                big: float, thresh: float, tchunk: ti.i32):
-    nt = J.shape[1]
+                big: float, thresh: float, wi: nd(ndim=1), wta: nd(ndim=1), wtb: nd(ndim=1), w0: ti.i32,
+                nw: ti.i32):
     no, nu = cost.shape[2], cost.shape[3]
-    for item in range(nv * ns * nt):
-        i = item // (ns * nt)
-        r = item - i * (ns * nt)
-        s = r // nt
-        t = r - s * nt
+    # s outermost, then the work items (i, t): neighbouring threads read neighbouring t
+    for item in range(nw * ns):
+        s = item // nw
+        w = item - s * nw
+        i = wi[w0 + w]
+        t = wta[w0 + w]
         best = big
         arg = -1
         if i <= vmax_k and move_ok[k, t] != 0 and lead_ok[k, i, t] != 0:
@@ -216,12 +221,12 @@ def _move_point(J: nd(ndim=2), pol: nd(ndim=2), nv: ti.i32, ns: ti.i32, k: ti.i3
 
 @ti.kernel
 def _wait_serial(J: nd(ndim=2), pol: nd(ndim=2), nv: ti.i32, ns: ti.i32, k: ti.i32, wait_cost: float,
-                 lo: ti.i32, lo2: ti.i32, w: float, first: ti.i32, stop: ti.i32, lead_ok: nd(ndim=3)):
-    nt = J.shape[1]
+                 lo: ti.i32, lo2: ti.i32, w: float, first: ti.i32, stop: ti.i32, lead_ok: nd(ndim=3),
+                 t_from: ti.i32, t_to: ti.i32):
     base = k * nv * ns
     ti.loop_config(serialize=True)
-    for it in range(nt - 1):
-        t = nt - 2 - it
+    for it in range(t_to - t_from):
+        t = t_to - 1 - it
         if lead_ok[k, 0, t] != 0:
             for s in range(first, stop):
                 val = wait_cost + (1.0 - w) * J[base + s + lo, t + 1] + w * J[base + s + lo2, t + 1]
@@ -242,16 +247,19 @@ def _wait_step(J: nd(ndim=2), pol: nd(ndim=2), nv: ti.i32, ns: ti.i32, k: ti.i32
 
 
 def solve_shortterm(problem: ShortTermProblem, *, kernel: str = "auto", t_chunk: int | None = None,
-                    wait_kernel: str = "auto", validate: bool = True) -> ShortTermSolution:
+                    wait_kernel: str = "auto", validate: bool = True,
+                    start: tuple[float, float, float] | None = None) -> ShortTermSolution:
     """Backward sweep of the short-term problem on the initialised Taichi backend.
 
     kernel: ``auto`` (rows on CPU, point on a GPU), ``rows``, ``chunk`` or ``point``;
     ``t_chunk``: time points per work item of the rows/chunk kernels (None: balanced
     chunks of at most 128 / 256);
     ``wait_kernel``: ``auto`` (serial on CPU, steps on a GPU), ``serial`` (one
-    kernel, serial backward in t) or ``steps`` (one parallel launch per time step). Returns J
-    (N+1, nv, ns, nt) with +inf for infeasible and the policy (N, nv, ns, nt)
-    int32 (o * nu + u, -1 infeasible, -2 wait).
+    kernel, serial backward in t) or ``steps`` (one parallel launch per time step);
+    ``start = (v0_mps, soc0, t0_s)``: sweep only the nodes reachable from that start
+    (``ecotai.kernels.reach``; J is exact there and +inf elsewhere, the solution carries
+    the ``ReachSet``); None sweeps every node. Returns J (N+1, nv, ns, nt) with +inf for
+    infeasible and the policy (N, nv, ns, nt) int32 (o * nu + u, -1 infeasible, -2 wait).
     """
     if kernel not in KERNELS:
         raise ConfigError("solve_shortterm", "kernel", f"unknown kernel {kernel!r}", " | ".join(KERNELS))
@@ -273,11 +281,15 @@ def solve_shortterm(problem: ShortTermProblem, *, kernel: str = "auto", t_chunk:
     cpu = st.is_cpu
     if kernel == "auto":
         kernel = "rows" if cpu else "point"
+    problem, _ = used_profiles(problem)  # derived tables for the stages' profiles only
     tb = sweep_tables(problem, dtype, nt)
     lead_ok = lead_ok_mask(problem)
+    reach = None if start is None else reachable_set(problem, *start, lead_ok=lead_ok)
+    band = full_set(problem) if reach is None else reach
     move_ok = move_ok_mask(problem).astype(np.int32)
     J = np.full((n + 1, nv, ns, nt), tb.big, dtype=dtype)
-    J[n] = np.where(lead_ok[n][:, None, :], terminal_values(problem, dtype, tb.big)[:, :, None], tb.big)
+    term_ok = lead_ok[n] if reach is None else lead_ok[n] & reach.mask(nt)[n]
+    J[n] = np.where(term_ok[:, None, :], terminal_values(problem, dtype, tb.big)[:, :, None], tb.big)
     pol = np.full((n, nv, ns, nt), POLICY_INFEASIBLE, dtype=np.int32)
     # All short-term kernels index 2-D (row, t) arrays, row = (k * nv + i) * ns + s: the
     # innermost index is then row * nt + t, which LLVM recognises as contiguous (4-D i32
@@ -294,10 +306,13 @@ def solve_shortterm(problem: ShortTermProblem, *, kernel: str = "auto", t_chunk:
             kernel = "chunk"  # SoC changes spread over more rows than the local buffer holds
         else:
             tabs += [to_device(d_min, cpu), to_device(d_max, cpu)]
-    cap = TR if kernel == "rows" else TB
-    if t_chunk is None:
-        t_chunk = -(-nt // -(-nt // cap))  # ceil(nt / ceil(nt / cap)): balanced chunks
-    t_chunk = min(int(t_chunk), cap)
+    if kernel == "point":
+        items = work_items(band.move_lo, band.move_hi, 1)
+    else:
+        cap = TR if kernel == "rows" else TB
+        items = work_items(band.move_lo, band.move_hi, cap,
+                           None if t_chunk is None else min(int(t_chunk), cap))
+    wi, wta, wtb = (to_device(a, cpu) for a in (items.i, items.ta, items.tb))
     move = {"rows": _move_rows, "chunk": _move_chunk, "point": _move_point}[kernel]
     prof = np.asarray(problem.stage_profile, dtype=np.int64)
     vmax = np.asarray(problem.v_max_index, dtype=np.int64)
@@ -307,13 +322,16 @@ def solve_shortterm(problem: ShortTermProblem, *, kernel: str = "auto", t_chunk:
     wl, wl2, ww, wf, wsp = index_weights(np.array([float(problem.wait_dsoc) / ((soc[-1] - soc[0]) / (ns - 1))]), ns)
     wargs = (min(wc, tb.big), int(wl[0]), int(wl2[0]), float(ww[0]), int(wf[0]), int(wsp[0]))
     for k in range(n - 1, -1, -1):
-        move(Jd, pd, nv, ns, k, int(prof[k]), int(vmax[k]), int(vmax[k + 1]), om, *tabs, mo, lo_d,
-             tb.big, tb.thresh, int(t_chunk))
-        if math.isfinite(wc) and nt > 1:
+        w0, nw = int(items.start[k]), int(items.start[k + 1] - items.start[k])
+        if nw > 0:
+            move(Jd, pd, nv, ns, k, int(prof[k]), int(vmax[k]), int(vmax[k + 1]), om, *tabs, mo, lo_d,
+                 tb.big, tb.thresh, wi, wta, wtb, w0, nw)
+        t_from, t_to = int(band.band_lo[k, 0]), int(band.band_hi[k, 0])
+        if math.isfinite(wc) and nt > 1 and t_to > t_from:
             if wait_kernel == "serial" or (wait_kernel == "auto" and cpu):
-                _wait_serial(Jd, pd, nv, ns, k, *wargs, lo_d)
+                _wait_serial(Jd, pd, nv, ns, k, *wargs, lo_d, t_from, t_to)
             else:
-                for t in range(nt - 2, -1, -1):
+                for t in range(t_to - 1, t_from - 1, -1):
                     if lead_ok[k, 0, t]:
                         _wait_step(Jd, pd, nv, ns, k, *wargs, t)
     ti.sync()
@@ -322,4 +340,4 @@ def solve_shortterm(problem: ShortTermProblem, *, kernel: str = "auto", t_chunk:
     bad = J >= tb.thresh
     J[bad] = np.inf
     pol[bad[:n]] = POLICY_INFEASIBLE
-    return ShortTermSolution(J=J, policy=pol, backend=st.arch, solve_s=time.perf_counter() - t0)
+    return ShortTermSolution(J=J, policy=pol, backend=st.arch, solve_s=time.perf_counter() - t0, reach=reach)

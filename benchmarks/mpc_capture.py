@@ -1,0 +1,102 @@
+"""Capture real short-term problems from a route19 eco trip (for ``mpc_solve.py`` and tests).
+
+Runs one closed-loop trip (route19, eco + GRU-ED by default) and saves every
+``every``-th problem the MPC builds, with its start state (i0, soc0) and the
+BSG torque table the rollout reads, as compressed ``.npz`` files into a cache
+folder (``$ECOTAI_CACHE/mpc_problems/<scenario>-<departure>``, not committed).
+A folder that already holds ``count`` problems is reused.
+
+    python benchmarks/mpc_capture.py --count 50
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+
+def capture_dir(scenario: str = "route19", departure: int = 0) -> Path:
+    """The cache folder of one trip's captured problems."""
+    from ecotai.paths import cache_dir
+
+    return cache_dir() / "mpc_problems" / f"{scenario}-{departure}"
+
+
+def save_problem(path: Path, prob, i0: int, soc0: float, stage_bsg_nm: np.ndarray) -> None:
+    """One problem with the MPC's start state (i0, soc0) and BSG torque table (used profiles)."""
+    from ecotai.kernels.archive import save_shortterm
+
+    save_shortterm(path, prob, {"i0": np.int64(i0), "soc0": np.float64(soc0)},
+                   {"stage_bsg_nm": np.asarray(stage_bsg_nm, np.float32)})
+
+
+def load_problem(path: Path):
+    """(ShortTermProblem, i0, soc0, stage_bsg_nm) saved by ``save_problem``."""
+    from ecotai.kernels.archive import load_shortterm
+
+    p, ex = load_shortterm(path)
+    return p, int(ex["i0"]), float(ex["soc0"]), np.asarray(ex["stage_bsg_nm"])
+
+
+def load_problems(folder: Path) -> list:
+    """Every captured problem of a folder, in capture order."""
+    return [load_problem(p) for p in sorted(folder.glob("p*.npz"))]
+
+
+def capture(count: int = 50, scenario: str = "route19", departure: int = 0, predictor: str = "gru",
+            every: int = 11, force: bool = False) -> Path:
+    """Run the trip and save every ``every``-th built problem (at most ``count``); returns the folder."""
+    out = capture_dir(scenario, departure)
+    if not force and len(list(out.glob("p*.npz"))) >= count:
+        return out
+    out.mkdir(parents=True, exist_ok=True)
+    for p in out.glob("p*.npz"):
+        p.unlink()
+    from ecotai.compare import run_controller
+    from ecotai.controllers import make_controller
+    from ecotai.mpc import ShortTermMpc
+    from ecotai.scenario import load_scenario
+    from ecotai.sim import build_network
+
+    scen = load_scenario(scenario)
+    seen = {"n": 0, "saved": 0}
+    orig = ShortTermMpc.build
+
+    def build(self, *a, **kw):
+        built = orig(self, *a, **kw)
+        if isinstance(built, tuple):
+            seen["n"] += 1
+            if seen["n"] % every == 1 and seen["saved"] < count:
+                prob, meta = built
+                save_problem(out / f"p{seen['saved']:03d}.npz", prob, meta["i0"], meta["soc0"],
+                             meta["stage_bsg_nm"])
+                seen["saved"] += 1
+        return built
+
+    ShortTermMpc.build = build
+    try:
+        ctrl = make_controller("eco", predictor=predictor)
+        run_controller(scen, ctrl, departure, recorder=None, progress=True, network=build_network(scen))
+    finally:
+        ShortTermMpc.build = orig
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--count", type=int, default=50)
+    ap.add_argument("--every", type=int, default=11, help="save every n-th built problem")
+    ap.add_argument("--departure", type=int, default=0)
+    ap.add_argument("--force", action="store_true", help="capture again even if the folder is full")
+    a = ap.parse_args(argv)
+    folder = capture(a.count, departure=a.departure, every=a.every, force=a.force)
+    print(json.dumps({"folder": str(folder), "problems": len(list(folder.glob("p*.npz")))}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
