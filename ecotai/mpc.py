@@ -96,6 +96,9 @@ class MpcSettings:
     """Kernel backend ("numpy" = the NumPy reference sweep)."""
     precision: str = param("f32", choices=("f32", "f64"))
     """Kernel float precision."""
+    sweep: str = param("reach", choices=("reach", "full"))
+    """Short-term sweep: "reach" evaluates only the nodes reachable from the measured start
+    (``ecotai.kernels.reach``; the same plan), "full" every node of the grid."""
 
 
 @dataclass(frozen=True)
@@ -430,18 +433,20 @@ class ShortTermMpc:
         return lead.position_m - x_m < near
 
     # ----------------------------------------------------------------- solving
-    def solve_problem(self, prob: ShortTermProblem):
-        """Backward sweep with the configured backend: (J, backend name)."""
+    def solve_problem(self, prob: ShortTermProblem, start: tuple[float, float, float] | None = None):
+        """Backward sweep with the configured backend: (J, solution). ``start = (v0_mps, soc0,
+        t0_s)`` with ``MpcSettings.sweep == "reach"`` sweeps only the nodes reachable from it."""
+        start = start if self.mpc.sweep == "reach" else None
         if self.mpc.backend == "numpy":
             from ecotai.kernels.reference import solve_shortterm as ref
 
-            sol = ref(prob, dtype=np.float64 if self.mpc.precision == "f64" else np.float32)
+            sol = ref(prob, dtype=np.float64 if self.mpc.precision == "f64" else np.float32, start=start)
         else:
             from ecotai.kernels import solve_shortterm
             from ecotai.kernels.backend import init_backend
 
             init_backend(self.mpc.backend, precision=self.mpc.precision)
-            sol = solve_shortterm(prob)
+            sol = solve_shortterm(prob, start=start)
         return np.asarray(sol.J), sol
 
     def plan(self, now_s: float, x_m: float, v_mps: float, soc: float,
@@ -457,7 +462,7 @@ class ShortTermMpc:
                                    time.perf_counter() - t0)
         prob, meta = built
         t1 = time.perf_counter()
-        J, _ = self.solve_problem(prob)
+        J, _ = self.solve_problem(prob, (float(prob.v_grid[meta["i0"]]), meta["soc0"], 0.0))
         t2 = time.perf_counter()
         out = rollout(prob, J, meta["i0"], meta["soc0"], 0.0, meta["stage_bsg_nm"])
         if not out["feasible"] and self._stands_behind(x_m, v_mps, lead):

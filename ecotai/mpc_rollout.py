@@ -16,15 +16,19 @@ from ecotai.kernels.problems import ShortTermProblem
 from ecotai.kernels.tables import blend, node_weights
 
 
-def _interp_st(Jk: np.ndarray, soc_grid, t_grid, soc, t) -> np.ndarray:
-    """Bilinear J[..., ns, nt] at (soc, t) arrays; +inf outside or next to an infeasible node."""
+def _interp_st(Jk: np.ndarray, j, soc_grid, t_grid, soc, t) -> np.ndarray:
+    """Bilinear J[k][j, ns, nt] at (soc, t) arrays (``j`` the velocity index of each point,
+    broadcast); +inf outside, next to an infeasible node or at the kernels' sentinel (>= 1e20).
+
+    Reads the four neighbour nodes only (no copy of J).
+    """
     out = [node_weights((np.asarray(q, float) - grid[0]) / (grid[1] - grid[0]), len(grid))
            for q, grid in ((soc, soc_grid), (t, t_grid))]
     (s1, s2, ws, oks), (t1, t2, wt, okt) = out
-    lead = np.arange(Jk.shape[0]) if Jk.ndim == 3 else None
 
     def at(a, b):
-        return Jk[lead, a, b] if lead is not None else Jk[a, b]
+        v = np.asarray(Jk[j, a, b], float)
+        return np.where(v >= 1e20, np.inf, v)
 
     val = blend(blend(at(s1, t1), at(s1, t2), wt), blend(at(s2, t1), at(s2, t2), wt), ws)
     val = np.where(np.isnan(val), np.inf, val)
@@ -44,11 +48,10 @@ def rollout(prob: ShortTermProblem, J: np.ndarray, i0: int, soc0: float, t0: flo
     nv = len(v)
     _, _, no, nu = prob.stage_cost.shape
     N = prob.n_stages
-    J = np.where(J >= 1e20, np.inf, np.asarray(J, float))
     i, soc, t = int(i0), float(soc0), float(t0)
     rows: list[tuple[float, float, float, float, float]] = []  # v, soc, arrive, depart, bsg
     cost, waits, feasible = 0.0, 0, bool(np.isfinite(
-        _interp_st(J[0, i], sg, tg, np.array([soc]), np.array([t]))[0]))
+        _interp_st(J[0], i, sg, tg, np.array([soc]), np.array([t]))[0]))
     dtg = tg[1] - tg[0]
     for k in range(N):
         p = int(prob.stage_profile[k])
@@ -61,14 +64,12 @@ def rollout(prob: ShortTermProblem, J: np.ndarray, i0: int, soc0: float, t0: flo
             c = prob.stage_cost[p, i]  # [no, nu]
             s1 = soc + prob.stage_dsoc[p, i]
             t1 = t + prob.stage_dt[p, i][:, None] * np.ones((1, nu))
-            Jn = J[k + 1][jc[:, None] * np.ones((1, nu), int), :, :]  # [no, nu, ns, nt]
-            val = c + _interp_st(Jn.reshape(no * nu, len(sg), len(tg)), sg, tg,
-                                 s1.reshape(-1), t1.reshape(-1)).reshape(no, nu)
+            val = c + _interp_st(J[k + 1], jc[:, None], sg, tg, s1, t1)  # [no, nu]
             val = np.where(jok[:, None] & np.isfinite(c) & move_ok, val, np.inf)
             best = float(np.min(val))
             wait = np.inf
             if i == 0 and np.isfinite(prob.wait_cost) and t + dtg <= tg[-1] + 1e-9:
-                wait = prob.wait_cost + float(_interp_st(J[k, 0], sg, tg, np.array([soc + prob.wait_dsoc]),
+                wait = prob.wait_cost + float(_interp_st(J[k], 0, sg, tg, np.array([soc + prob.wait_dsoc]),
                                                          np.array([t + dtg]))[0])
             if wait < best and waits < 10 * len(tg):
                 cost += prob.wait_cost

@@ -4,16 +4,19 @@ Three move kernels, same results:
 
 - ``rows`` (CPU default): like ``chunk`` below, but per offset o it first
   interpolates in t the few SoC rows s + d that the BSG levels reach (a local
-  buffer of at most 8 rows), so the per-level inner loop reads two local
-  values; falls back to ``chunk`` when the SoC changes spread wider.
-- ``chunk`` (CPU): the parallel loop runs over flattened (i, s, t-chunk)
-  items; inside, the loops are o -> u -> t with everything that does not
+  buffer of 8 rows x 128 times, or 16 x 64 for wider spreads), so the
+  per-level inner loop reads two local values; falls back to ``chunk`` when
+  the SoC changes spread wider still.
+- ``chunk`` (CPU): the parallel loop runs over work items (i, s, t-chunk); inside, the loops are o -> u -> t with everything that does not
   depend on t (next velocity, cost, SoC index and weight, time shift) hoisted
   out of the innermost loop, which streams over contiguous t of J[k+1] into
   local accumulators (registers/stack, so LLVM vectorizes it).
 - ``point`` (GPU): one thread per state (i, s, t), best value in registers.
 
-Windows and the lead gap mask apply per state after the min over controls.
+The work items come from per-stage work lists (``reach.work_items``): every
+(i, t) of the grid for a full sweep, only the reachable time bands when
+solved from a start state (``reach.reachable_set``). Windows and the lead gap
+mask apply per state after the min over controls.
 Waiting at v = 0 then runs backward in t within the boundary (one serial
 kernel on CPU, one parallel-over-SoC launch per time step on a GPU).
 """
@@ -110,69 +113,83 @@ def _move_chunk(J: nd(ndim=2), pol: nd(ndim=2), nv: ti.i32, ns: ti.i32, k: ti.i3
                 pol[row, t] = arg[q]
 
 
-#: Time points per work item of the rows kernel and most SoC rows it interpolates per offset.
-TR, RMAX = 128, 8
+#: Variants of the rows kernel: (time points per work item, most SoC rows interpolated per
+#: offset); the first whose row count covers the problem's SoC spread is used (the local
+#: buffer holds tr * rmax values). Real MPC problems reach 12 rows at a few (i, o): with
+#: only (128, 8) they fell back to the slower chunk kernel.
+ROWS_VARIANTS = ((128, 8), (64, 16))
+#: Largest SoC spread the rows kernel handles.
+RMAX = ROWS_VARIANTS[-1][1]
+_rows_cache: dict = {}
 
 
-@ti.kernel
-def _move_rows(J: nd(ndim=2), pol: nd(ndim=2), nv: ti.i32, ns: ti.i32, k: ti.i32, prof: ti.i32,
-               vmax_k: ti.i32, vmax_k1: ti.i32, offset_min: ti.i32, cost: nd(ndim=4),
-               s_lo: nd(ndim=4), s_lo2: nd(ndim=4), s_w: nd(ndim=4), s_first: nd(ndim=4),
-               s_stop: nd(ndim=4), t_lo: nd(ndim=3), t_lo2: nd(ndim=3), t_w: nd(ndim=3),
-               t_first: nd(ndim=3), t_stop: nd(ndim=3), d_min: nd(ndim=3), d_max: nd(ndim=3),
-               move_ok: nd(ndim=2), lead_ok: nd(ndim=3), big: float, thresh: float, wi: nd(ndim=1),
-               wta: nd(ndim=1), wtb: nd(ndim=1), w0: ti.i32, nw: ti.i32):
-    no, nu = cost.shape[2], cost.shape[3]
-    for item in range(nw * ns):
-        w = item // ns
-        s = item - w * ns
-        i = wi[w0 + w]
-        ta = wta[w0 + w]
-        tb = wtb[w0 + w]
-        acc = ti.Vector([big] * TR)
-        arg = ti.Vector([-1] * TR, dt=ti.i32)
-        jt = ti.Vector([0.0] * (TR * RMAX))
-        if i <= vmax_k:
-            for o in range(no):
-                j = i + offset_min + o
-                if j >= 0 and j <= vmax_k1:
-                    q1 = ti.max(ta, t_first[prof, i, o]) - ta
-                    q2 = ti.min(tb, t_stop[prof, i, o]) - ta
-                    dmin = d_min[prof, i, o]
-                    dlo = ti.max(dmin, -s)
-                    dhi = ti.min(d_max[prof, i, o], ns - 1 - s)
-                    if q1 < q2 and dlo <= dhi:
-                        # Time interpolation of the SoC rows s + d that the BSG levels reach,
-                        # once per offset instead of once per (offset, level).
-                        wt = t_w[prof, i, o]
-                        b1 = ta + t_lo[prof, i, o]
-                        b2 = ta + t_lo2[prof, i, o]
-                        rowbase = ((k + 1) * nv + j) * ns + s
-                        for d in range(dlo, dhi + 1):
-                            off = (d - dmin) * TR
-                            for q in range(q1, q2):
-                                jt[off + q] = (1.0 - wt) * J[rowbase + d, b1 + q] + wt * J[rowbase + d, b2 + q]
-                        for u in range(nu):
-                            if s >= s_first[prof, i, o, u] and s < s_stop[prof, i, o, u]:
-                                ws = s_w[prof, i, o, u]
-                                o1 = (s_lo[prof, i, o, u] - dmin) * TR
-                                o2 = (s_lo2[prof, i, o, u] - dmin) * TR
-                                cc = cost[prof, i, o, u]
-                                code = o * nu + u
+def _rows_kernel(tr: int, rmax: int):
+    """The rows kernel compiled for local buffers of tr time points x rmax SoC rows."""
+    if (tr, rmax) in _rows_cache:
+        return _rows_cache[(tr, rmax)]
+
+    @ti.kernel
+    def _move_rows(J: nd(ndim=2), pol: nd(ndim=2), nv: ti.i32, ns: ti.i32, k: ti.i32, prof: ti.i32,
+                   vmax_k: ti.i32, vmax_k1: ti.i32, offset_min: ti.i32, cost: nd(ndim=4),
+                   s_lo: nd(ndim=4), s_lo2: nd(ndim=4), s_w: nd(ndim=4), s_first: nd(ndim=4),
+                   s_stop: nd(ndim=4), t_lo: nd(ndim=3), t_lo2: nd(ndim=3), t_w: nd(ndim=3),
+                   t_first: nd(ndim=3), t_stop: nd(ndim=3), d_min: nd(ndim=3), d_max: nd(ndim=3),
+                   move_ok: nd(ndim=2), lead_ok: nd(ndim=3), big: float, thresh: float, wi: nd(ndim=1),
+                   wta: nd(ndim=1), wtb: nd(ndim=1), w0: ti.i32, nw: ti.i32):
+        no, nu = cost.shape[2], cost.shape[3]
+        for item in range(nw * ns):
+            w = item // ns
+            s = item - w * ns
+            i = wi[w0 + w]
+            ta = wta[w0 + w]
+            tb = wtb[w0 + w]
+            acc = ti.Vector([big] * tr)
+            arg = ti.Vector([-1] * tr, dt=ti.i32)
+            jt = ti.Vector([0.0] * (tr * rmax))
+            if i <= vmax_k:
+                for o in range(no):
+                    j = i + offset_min + o
+                    if j >= 0 and j <= vmax_k1:
+                        q1 = ti.max(ta, t_first[prof, i, o]) - ta
+                        q2 = ti.min(tb, t_stop[prof, i, o]) - ta
+                        dmin = d_min[prof, i, o]
+                        dlo = ti.max(dmin, -s)
+                        dhi = ti.min(d_max[prof, i, o], ns - 1 - s)
+                        if q1 < q2 and dlo <= dhi:
+                            # Time interpolation of the SoC rows s + d that the BSG levels reach,
+                            # once per offset instead of once per (offset, level).
+                            wt = t_w[prof, i, o]
+                            b1 = ta + t_lo[prof, i, o]
+                            b2 = ta + t_lo2[prof, i, o]
+                            rowbase = ((k + 1) * nv + j) * ns + s
+                            for d in range(dlo, dhi + 1):
+                                off = (d - dmin) * tr
                                 for q in range(q1, q2):
-                                    val = cc + (1.0 - ws) * jt[o1 + q] + ws * jt[o2 + q]
-                                    better = val < acc[q]
-                                    acc[q] = ti.select(better, val, acc[q])
-                                    arg[q] = ti.select(better, code, arg[q])
-        row = (k * nv + i) * ns + s
-        for t in range(ta, tb):
-            q = t - ta
-            if acc[q] >= thresh or move_ok[k, t] == 0 or lead_ok[k, i, t] == 0:
-                J[row, t] = big
-                pol[row, t] = -1
-            else:
-                J[row, t] = acc[q]
-                pol[row, t] = arg[q]
+                                    jt[off + q] = (1.0 - wt) * J[rowbase + d, b1 + q] + wt * J[rowbase + d, b2 + q]
+                            for u in range(nu):
+                                if s >= s_first[prof, i, o, u] and s < s_stop[prof, i, o, u]:
+                                    ws = s_w[prof, i, o, u]
+                                    o1 = (s_lo[prof, i, o, u] - dmin) * tr
+                                    o2 = (s_lo2[prof, i, o, u] - dmin) * tr
+                                    cc = cost[prof, i, o, u]
+                                    code = o * nu + u
+                                    for q in range(q1, q2):
+                                        val = cc + (1.0 - ws) * jt[o1 + q] + ws * jt[o2 + q]
+                                        better = val < acc[q]
+                                        acc[q] = ti.select(better, val, acc[q])
+                                        arg[q] = ti.select(better, code, arg[q])
+            row = (k * nv + i) * ns + s
+            for t in range(ta, tb):
+                q = t - ta
+                if acc[q] >= thresh or move_ok[k, t] == 0 or lead_ok[k, i, t] == 0:
+                    J[row, t] = big
+                    pol[row, t] = -1
+                else:
+                    J[row, t] = acc[q]
+                    pol[row, t] = arg[q]
+
+    _rows_cache[(tr, rmax)] = _move_rows
+    return _move_rows
 
 
 @ti.kernel
@@ -302,18 +319,20 @@ def solve_shortterm(problem: ShortTermProblem, *, kernel: str = "auto", t_chunk:
         feas = tb.s_stop > tb.s_first
         d_min = np.where(feas, tb.s_lo, 2**20).min(axis=3).astype(np.int32)
         d_max = np.where(feas, tb.s_lo2, -(2**20)).max(axis=3).astype(np.int32)
-        if np.any(feas.any(axis=3) & (d_max - d_min + 1 > RMAX)):
-            kernel = "chunk"  # SoC changes spread over more rows than the local buffer holds
+        spread = int(np.where(feas.any(axis=3), d_max - d_min + 1, 0).max(initial=0))
+        variant = next((v for v in ROWS_VARIANTS if spread <= v[1]), None)
+        if variant is None:
+            kernel = "chunk"  # SoC changes spread over more rows than the local buffers hold
         else:
             tabs += [to_device(d_min, cpu), to_device(d_max, cpu)]
     if kernel == "point":
         items = work_items(band.move_lo, band.move_hi, 1)
     else:
-        cap = TR if kernel == "rows" else TB
+        cap = variant[0] if kernel == "rows" else TB
         items = work_items(band.move_lo, band.move_hi, cap,
                            None if t_chunk is None else min(int(t_chunk), cap))
     wi, wta, wtb = (to_device(a, cpu) for a in (items.i, items.ta, items.tb))
-    move = {"rows": _move_rows, "chunk": _move_chunk, "point": _move_point}[kernel]
+    move = _rows_kernel(*variant) if kernel == "rows" else {"chunk": _move_chunk, "point": _move_point}[kernel]
     prof = np.asarray(problem.stage_profile, dtype=np.int64)
     vmax = np.asarray(problem.v_max_index, dtype=np.int64)
     om = int(problem.offset_min)
