@@ -12,6 +12,7 @@ A folder that already holds ``count`` problems is reused.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 from pathlib import Path
@@ -40,6 +41,23 @@ def load_problem(path: Path):
 
     p, ex = load_shortterm(path)
     return p, int(ex["i0"]), float(ex["soc0"]), np.asarray(ex["stage_bsg_nm"])
+
+
+def extend_time_grid(prob, horizon_time_s: float):
+    """The same problem on a longer time grid (same step): the lead prediction is extended at
+    its last speed, as the MPC's builder extends it beyond the predictor's horizon."""
+    tg = np.asarray(prob.t_grid, float)
+    dtg = tg[1] - tg[0]
+    t_grid = dtg * np.arange(int(round(horizon_time_s / dtg)) + 1)
+    kw = {"t_grid": t_grid}
+    if prob.has_lead:
+        lp, lv = np.asarray(prob.lead_position_m, float), np.asarray(prob.lead_speed_mps, float)
+        n = int(np.ceil((t_grid[-1] - prob.lead_t0_s) / prob.lead_dt_s)) + 1
+        if n > lp.size:
+            extra = np.arange(1, n - lp.size + 1) * prob.lead_dt_s
+            kw["lead_position_m"] = np.concatenate([lp, lp[-1] + lv[-1] * extra])
+            kw["lead_speed_mps"] = np.concatenate([lv, np.full(extra.size, lv[-1])])
+    return dataclasses.replace(prob, **kw)
 
 
 def load_problems(folder: Path) -> list:

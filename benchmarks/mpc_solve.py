@@ -10,7 +10,10 @@ solve); per row:
 
 - ``median_ms`` / ``p95_ms``: solve wall time per problem (host tables, reach set and
   transfers included, the MPC's rollout not);
-- ``states_swept``: median (i, s, t) states per problem whose controls were evaluated.
+- ``states_swept``: median (i, s, t) states per problem whose controls were evaluated;
+- ``horizon_time_s``: the time grid's span; the ``reach`` rows at twice the MPC's span
+  solve the same problems on a time grid twice as long (same step; the lead prediction
+  extended at its last speed, as the builder extends it beyond the predictor's horizon).
 
 ``plans_identical``: the MPC rollout (``ecotai.mpc_rollout``) from each problem's start
 gives bit-identical plans (speeds, SoC, times, BSG torques, feasibility) from the reach
@@ -39,7 +42,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from mpc_capture import capture, capture_dir, load_problems  # noqa: E402
+from mpc_capture import capture, capture_dir, extend_time_grid, load_problems  # noqa: E402
 
 IMPLS = ("taichi-cpu", "numba", "taichi-cuda")
 PLAN_KEYS = ("speed_mps", "soc", "time_s", "depart_s", "bsg_nm")
@@ -193,9 +196,10 @@ def run_impl(impl: str, folder: Path, count: int) -> dict:
         solve(p0, mode_start)
     out = {"impl": impl, "arch": arch, "modes": {}}
     plans = {}
-    for mode in ("full", "reach"):
+    long = [(extend_time_grid(p, 2 * float(p.t_grid[-1])), i0, s0, b) for p, i0, s0, b in probs]
+    for mode in ("full", "reach", "reach_long"):
         ms, states, pl = [], [], []
-        for p, i0, soc0, bsg in probs:
+        for p, i0, soc0, bsg in (long if mode == "reach_long" else probs):
             start = None if mode == "full" else (float(p.v_grid[i0]), soc0, 0.0)
             t0 = time.perf_counter()
             J, n_states = solve(p, start)
@@ -203,7 +207,8 @@ def run_impl(impl: str, folder: Path, count: int) -> dict:
             states.append(n_states)
             pl.append(rollout(p, J, i0, soc0, 0.0, bsg))
         plans[mode] = pl
-        out["modes"][mode] = {"median_ms": round(statistics.median(ms), 2),
+        out["modes"][mode] = {"horizon_time_s": float(probs[0][0].t_grid[-1]) * (2 if mode == "reach_long" else 1),
+                              "median_ms": round(statistics.median(ms), 2),
                               "p95_ms": round(float(np.percentile(ms, 95)), 2),
                               "states_swept": int(statistics.median(states)),
                               "states_swept_total": int(sum(states))}
@@ -254,14 +259,19 @@ def main(argv: list[str] | None = None) -> int:
         identical &= r["plans_identical"]
         impl_info[impl] = {k: r[k] for k in ("arch", "plans_identical", "plans_differing", "feasible_plans")}
         for mode, m in r["modes"].items():
-            rows.append({"impl": impl, "mode": mode, **m})
+            rows.append({"impl": impl, "mode": "reach" if mode == "reach_long" else mode, **m})
     info["loadavg_end"] = os.getloadavg()[0]
     ratios = {}
     for impl in impls:
-        m = {r["mode"]: r for r in rows if r["impl"] == impl and "mode" in r}
-        if "full" in m and "reach" in m:
-            ratios[impl] = {"states_full_over_reach": round(m["full"]["states_swept"] / m["reach"]["states_swept"], 2),
-                            "median_full_over_reach": round(m["full"]["median_ms"] / m["reach"]["median_ms"], 2)}
+        m = {(r["mode"], r["horizon_time_s"]): r for r in rows if r["impl"] == impl and "mode" in r}
+        short = min((h for _, h in m), default=None)
+        full, reach = m.get(("full", short)), m.get(("reach", short))
+        long = m.get(("reach", 2 * short)) if short else None
+        if full and reach:
+            ratios[impl] = {"states_full_over_reach": round(full["states_swept"] / reach["states_swept"], 2),
+                            "median_full_over_reach": round(full["median_ms"] / reach["median_ms"], 2)}
+            if long:
+                ratios[impl]["median_full_over_reach_2x_grid"] = round(full["median_ms"] / long["median_ms"], 2)
     res = {"problems": n, "plans_identical": bool(identical), "rows": rows, "ratios": ratios,
            "impls": impl_info, "machine": info}
     if a.json:
