@@ -2,10 +2,15 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from ecotai.kernels import init_backend, reference, solve_longterm, solve_shortterm
+from ecotai.kernels.archive import load_shortterm
 from ecotai.kernels.synthetic import random_longterm, random_shortterm
+
+from ecotai.mpc_rollout import rollout
 
 pytestmark = pytest.mark.gpu
 
@@ -38,3 +43,21 @@ def test_cuda_matches_reference(cuda, seed):
 
 def test_auto_picks_the_gpu(cuda):
     assert init_backend("auto", "f32") == "cuda"
+
+
+@pytest.mark.parametrize("path", sorted((Path(__file__).parent / "data").glob("route19_shortterm_*.npz")),
+                         ids=lambda p: p.stem)
+def test_cuda_reach_plans_equal_full(cuda, path):
+    """The reachable-set sweep on the GPU ("point" kernel over the work lists) gives the full
+    GPU sweep's plan on the real route19 problems, and J equal on the reach nodes."""
+    p, ex = load_shortterm(path)
+    i0, soc0, bsg = int(ex["i0"]), float(ex["soc0"]), ex["stage_bsg_nm"]
+    full = solve_shortterm(p)
+    red = solve_shortterm(p, start=(float(p.v_grid[i0]), soc0, 0.0))
+    assert red.backend == "cuda" and red.states_swept < full.states_swept
+    m = red.reach.mask(len(p.t_grid))[:, :, None, :]
+    np.testing.assert_array_equal(red.J, np.where(m, full.J, np.inf))
+    a, b = rollout(p, full.J, i0, soc0, 0.0, bsg), rollout(p, red.J, i0, soc0, 0.0, bsg)
+    assert a["feasible"] == b["feasible"]
+    for key in ("speed_mps", "soc", "time_s", "bsg_nm"):
+        np.testing.assert_array_equal(a[key], b[key])
