@@ -135,7 +135,9 @@ def _rows_kernel(tr: int, rmax: int):
                    s_stop: nd(ndim=4), t_lo: nd(ndim=3), t_lo2: nd(ndim=3), t_w: nd(ndim=3),
                    t_first: nd(ndim=3), t_stop: nd(ndim=3), d_min: nd(ndim=3), d_max: nd(ndim=3),
                    move_ok: nd(ndim=2), lead_ok: nd(ndim=3), big: float, thresh: float, wi: nd(ndim=1),
-                   wta: nd(ndim=1), wtb: nd(ndim=1), w0: ti.i32, nw: ti.i32):
+                   wta: nd(ndim=1), wtb: nd(ndim=1), w0: ti.i32, nw: ti.i32, wait_cost: float,
+                   wlo: ti.i32, wlo2: ti.i32, ww: float, wfirst: ti.i32, wstop: ti.i32, t_from: ti.i32,
+                   t_to: ti.i32):
         no, nu = cost.shape[2], cost.shape[3]
         for item in range(nw * ns):
             w = item // ns
@@ -187,6 +189,17 @@ def _rows_kernel(tr: int, rmax: int):
                 else:
                     J[row, t] = acc[q]
                     pol[row, t] = arg[q]
+        # Waiting at v = 0 (as _wait_serial), in the same launch: t_to <= t_from skips it.
+        base = k * nv * ns
+        ti.loop_config(serialize=True)
+        for it in range(t_to - t_from):
+            t = t_to - 1 - it
+            if lead_ok[k, 0, t] != 0:
+                for s in range(wfirst, wstop):
+                    val = wait_cost + (1.0 - ww) * J[base + s + wlo, t + 1] + ww * J[base + s + wlo2, t + 1]
+                    if val < J[base + s, t]:
+                        J[base + s, t] = val
+                        pol[base + s, t] = -2
 
     _rows_cache[(tr, rmax)] = _move_rows
     return _move_rows
@@ -340,14 +353,21 @@ def solve_shortterm(problem: ShortTermProblem, *, kernel: str = "auto", t_chunk:
     soc = np.asarray(problem.soc_grid, dtype=np.float64)
     wl, wl2, ww, wf, wsp = index_weights(np.array([float(problem.wait_dsoc) / ((soc[-1] - soc[0]) / (ns - 1))]), ns)
     wargs = (min(wc, tb.big), int(wl[0]), int(wl2[0]), float(ww[0]), int(wf[0]), int(wsp[0]))
+    serial_wait = wait_kernel == "serial" or (wait_kernel == "auto" and cpu)
+    fused = kernel == "rows" and serial_wait  # the rows kernel waits in the same launch
     for k in range(n - 1, -1, -1):
         w0, nw = int(items.start[k]), int(items.start[k + 1] - items.start[k])
+        t_from, t_to = int(band.band_lo[k, 0]), int(band.band_hi[k, 0])
+        waits = math.isfinite(wc) and nt > 1 and t_to > t_from
+        if fused:
+            move(Jd, pd, nv, ns, k, int(prof[k]), int(vmax[k]), int(vmax[k + 1]), om, *tabs, mo, lo_d,
+                 tb.big, tb.thresh, wi, wta, wtb, w0, nw, *wargs, t_from, t_to if waits else t_from)
+            continue
         if nw > 0:
             move(Jd, pd, nv, ns, k, int(prof[k]), int(vmax[k]), int(vmax[k + 1]), om, *tabs, mo, lo_d,
                  tb.big, tb.thresh, wi, wta, wtb, w0, nw)
-        t_from, t_to = int(band.band_lo[k, 0]), int(band.band_hi[k, 0])
-        if math.isfinite(wc) and nt > 1 and t_to > t_from:
-            if wait_kernel == "serial" or (wait_kernel == "auto" and cpu):
+        if waits:
+            if serial_wait:
                 _wait_serial(Jd, pd, nv, ns, k, *wargs, lo_d, t_from, t_to)
             else:
                 for t in range(t_to - 1, t_from - 1, -1):
