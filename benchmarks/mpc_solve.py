@@ -195,23 +195,27 @@ def run_impl(impl: str, folder: Path, count: int) -> dict:
     for mode_start in (None, (float(p0.v_grid[i0]), s0, 0.0)):  # compile / cache load
         solve(p0, mode_start)
     out = {"impl": impl, "arch": arch, "modes": {}}
-    plans = {}
     long = [(extend_time_grid(p, 2 * float(p.t_grid[-1])), i0, s0, b) for p, i0, s0, b in probs]
-    for mode in ("full", "reach", "reach_long"):
-        ms, states, pl = [], [], []
-        for p, i0, soc0, bsg in (long if mode == "reach_long" else probs):
-            start = None if mode == "full" else (float(p.v_grid[i0]), soc0, 0.0)
+    modes = ("full", "reach", "reach_long")
+    ms = {m: [] for m in modes}
+    states = {m: [] for m in modes}
+    plans = {m: [] for m in modes}
+    # modes interleaved per problem: a load change on the shared machine hits all modes alike
+    for (p, i0, soc0, bsg), lp in zip(probs, long, strict=True):
+        for mode in modes:
+            q = lp[0] if mode == "reach_long" else p
+            start = None if mode == "full" else (float(q.v_grid[i0]), soc0, 0.0)
             t0 = time.perf_counter()
-            J, n_states = solve(p, start)
-            ms.append((time.perf_counter() - t0) * 1e3)
-            states.append(n_states)
-            pl.append(rollout(p, J, i0, soc0, 0.0, bsg))
-        plans[mode] = pl
+            J, n_states = solve(q, start)
+            ms[mode].append((time.perf_counter() - t0) * 1e3)
+            states[mode].append(n_states)
+            plans[mode].append(rollout(q, J, i0, soc0, 0.0, bsg))
+    for mode in modes:
         out["modes"][mode] = {"horizon_time_s": float(probs[0][0].t_grid[-1]) * (2 if mode == "reach_long" else 1),
-                              "median_ms": round(statistics.median(ms), 2),
-                              "p95_ms": round(float(np.percentile(ms, 95)), 2),
-                              "states_swept": int(statistics.median(states)),
-                              "states_swept_total": int(sum(states))}
+                              "median_ms": round(statistics.median(ms[mode]), 2),
+                              "p95_ms": round(float(np.percentile(ms[mode], 95)), 2),
+                              "states_swept": int(statistics.median(states[mode])),
+                              "states_swept_total": int(sum(states[mode]))}
     same = [a["feasible"] == b["feasible"] and all(np.array_equal(a[k], b[k]) for k in PLAN_KEYS)
             for a, b in zip(plans["full"], plans["reach"], strict=True)]
     out["plans_identical"] = bool(all(same))
