@@ -12,6 +12,8 @@ Typical use::
     init_backend("auto")                # probes GPUs in a subprocess; returns the arch
     sol = solve_shortterm(problem)      # ShortTermProblem -> ShortTermSolution(J, policy)
     plan = rollout(problem, sol, v0_mps=8.3, soc0=0.55, t0_s=0.0)
+    # only the nodes reachable from that start (same plan; ``ecotai.kernels.reach``):
+    sol = solve_shortterm(problem, start=(8.3, 0.55, 0.0))
 """
 
 from __future__ import annotations
