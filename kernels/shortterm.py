@@ -1,7 +1,11 @@
 """Taichi short-term sweep: J[k, i, s, t] over (v, SoC, t), kernels per stage.
 
-Three move kernels, same results:
+Four move kernels, same results:
 
+- ``slab`` (CPU default up to 16 SoC points): a work item is one velocity and a
+  time chunk for every SoC point; per offset the SoC rows of J[k+1] are
+  interpolated in t once and shared by all (SoC, level) pairs (the rows kernel
+  redoes them per SoC point); the wait at v = 0 runs in the same launch.
 - ``rows`` (CPU default): like ``chunk`` below, but per offset o it first
   interpolates in t the few SoC rows s + d that the BSG levels reach (a local
   buffer of 8 rows x 128 times, or 16 x 64 for wider spreads), so the
@@ -44,7 +48,7 @@ from .tables import index_weights, lead_ok_mask, move_ok_mask, sweep_tables, ter
 ti = backend.import_taichi()
 
 nd = ti.types.ndarray
-KERNELS = ("auto", "rows", "chunk", "point")
+KERNELS = ("auto", "slab", "rows", "chunk", "point")
 
 
 #: Capacity of the chunk kernel's local accumulators (time points per work item).
@@ -205,6 +209,85 @@ def _rows_kernel(tr: int, rmax: int):
     return _move_rows
 
 
+#: Slab kernel: time points per work item and most SoC points (its local buffers hold
+#: SLAB_NS x SLAB_T values each).
+SLAB_T, SLAB_NS = 64, 16
+
+
+@ti.kernel
+def _move_slab(J: nd(ndim=2), pol: nd(ndim=2), nv: ti.i32, ns: ti.i32, k: ti.i32, prof: ti.i32,
+               vmax_k: ti.i32, vmax_k1: ti.i32, offset_min: ti.i32, cw: nd(ndim=5), si: nd(ndim=5),
+               t_w: nd(ndim=3), tint: nd(ndim=4), move_ok: nd(ndim=2), lead_ok: nd(ndim=3),
+               big: float, thresh: float, work: nd(ndim=2), w0: ti.i32, nw: ti.i32, wait_cost: float,
+               wlo: ti.i32, wlo2: ti.i32, ww: float, wfirst: ti.i32, wstop: ti.i32, t_from: ti.i32,
+               t_to: ti.i32):
+    # One work item = one velocity i and a time chunk for *every* SoC s: per offset o the
+    # ns SoC rows of J[k+1, j] are interpolated in t once and shared by all (s, u); the
+    # same arithmetic per (s, t) as the rows kernel (bit-identical results). The tables
+    # come stacked (fewer ndarray arguments: each costs host time per launch):
+    # cw = (cost, s_w), si = (s_lo, s_lo2, s_first, s_stop), tint = (t_lo, t_lo2, t_first,
+    # t_stop), work = (i, ta, tb).
+    no, nu = cw.shape[3], cw.shape[4]
+    for w in range(nw):
+        i = work[0, w0 + w]
+        ta = work[1, w0 + w]
+        tb = work[2, w0 + w]
+        acc = ti.Vector([big] * (SLAB_NS * SLAB_T))
+        arg = ti.Vector([-1] * (SLAB_NS * SLAB_T), dt=ti.i32)
+        jt = ti.Vector([0.0] * (SLAB_NS * SLAB_T))
+        if i <= vmax_k:
+            for o in range(no):
+                j = i + offset_min + o
+                if j >= 0 and j <= vmax_k1:
+                    q1 = ti.max(ta, tint[2, prof, i, o]) - ta
+                    q2 = ti.min(tb, tint[3, prof, i, o]) - ta
+                    if q1 < q2:
+                        wt = t_w[prof, i, o]
+                        b1 = ta + tint[0, prof, i, o]
+                        b2 = ta + tint[1, prof, i, o]
+                        rowbase = ((k + 1) * nv + j) * ns
+                        for r in range(ns):
+                            off = r * SLAB_T
+                            for q in range(q1, q2):
+                                jt[off + q] = (1.0 - wt) * J[rowbase + r, b1 + q] + wt * J[rowbase + r, b2 + q]
+                        for s in range(ns):
+                            sa = s * SLAB_T
+                            for u in range(nu):
+                                if s >= si[2, prof, i, o, u] and s < si[3, prof, i, o, u]:
+                                    ws = cw[1, prof, i, o, u]
+                                    o1 = (s + si[0, prof, i, o, u]) * SLAB_T
+                                    o2 = (s + si[1, prof, i, o, u]) * SLAB_T
+                                    cc = cw[0, prof, i, o, u]
+                                    code = o * nu + u
+                                    for q in range(q1, q2):
+                                        val = cc + (1.0 - ws) * jt[o1 + q] + ws * jt[o2 + q]
+                                        better = val < acc[sa + q]
+                                        acc[sa + q] = ti.select(better, val, acc[sa + q])
+                                        arg[sa + q] = ti.select(better, code, arg[sa + q])
+        for s in range(ns):
+            row = (k * nv + i) * ns + s
+            sa = s * SLAB_T
+            for t in range(ta, tb):
+                q = sa + t - ta
+                if acc[q] >= thresh or move_ok[k, t] == 0 or lead_ok[k, i, t] == 0:
+                    J[row, t] = big
+                    pol[row, t] = -1
+                else:
+                    J[row, t] = acc[q]
+                    pol[row, t] = arg[q]
+    # Waiting at v = 0 (as _wait_serial), in the same launch: t_to <= t_from skips it.
+    base = k * nv * ns
+    ti.loop_config(serialize=True)
+    for it in range(t_to - t_from):
+        t = t_to - 1 - it
+        if lead_ok[k, 0, t] != 0:
+            for s in range(wfirst, wstop):
+                val = wait_cost + (1.0 - ww) * J[base + s + wlo, t + 1] + ww * J[base + s + wlo2, t + 1]
+                if val < J[base + s, t]:
+                    J[base + s, t] = val
+                    pol[base + s, t] = -2
+
+
 @ti.kernel
 def _move_point(J: nd(ndim=2), pol: nd(ndim=2), nv: ti.i32, ns: ti.i32, k: ti.i32, prof: ti.i32,
                 vmax_k: ti.i32, vmax_k1: ti.i32, offset_min: ti.i32, cost: nd(ndim=4),
@@ -281,11 +364,13 @@ def solve_shortterm(problem: ShortTermProblem, *, kernel: str = "auto", t_chunk:
                     start: tuple[float, float, float] | None = None) -> ShortTermSolution:
     """Backward sweep of the short-term problem on the initialised Taichi backend.
 
-    kernel: ``auto`` (rows on CPU, point on a GPU), ``rows``, ``chunk`` or ``point``;
+    kernel: ``auto`` (slab on CPU up to 16 SoC points, else rows; point on a GPU), ``slab``,
+    ``rows``, ``chunk`` or ``point``;
     ``t_chunk``: time points per work item of the rows/chunk kernels (None: balanced
     chunks of at most 128 / 256);
     ``wait_kernel``: ``auto`` (serial on CPU, steps on a GPU), ``serial`` (one
-    kernel, serial backward in t) or ``steps`` (one parallel launch per time step);
+    kernel, serial backward in t) or ``steps`` (one parallel launch per time step); slab
+    always waits serially inside its own launch;
     ``start = (v0_mps, soc0, t0_s)``: sweep only the nodes reachable from that start
     (``ecotai.kernels.reach``; J is exact there and +inf elsewhere, the solution carries
     the ``ReachSet``); None sweeps every node. Returns J (N+1, nv, ns, nt) with +inf for
@@ -310,7 +395,10 @@ def solve_shortterm(problem: ShortTermProblem, *, kernel: str = "auto", t_chunk:
                           "< 2^31 for the Taichi kernels (fewer stages or a coarser grid)")
     cpu = st.is_cpu
     if kernel == "auto":
-        kernel = "rows" if cpu else "point"
+        kernel = ("slab" if ns <= SLAB_NS else "rows") if cpu else "point"
+    if kernel == "slab" and ns > SLAB_NS:
+        raise ConfigError("solve_shortterm", "kernel", f"slab needs at most {SLAB_NS} SoC points, got {ns}",
+                          "rows | chunk | point")
     problem, _ = used_profiles(problem)  # derived tables for the stages' profiles only
     tb = sweep_tables(problem, dtype, nt)
     lead_ok = lead_ok_mask(problem)
@@ -341,11 +429,19 @@ def solve_shortterm(problem: ShortTermProblem, *, kernel: str = "auto", t_chunk:
     if kernel == "point":
         items = work_items(band.move_lo, band.move_hi, 1)
     else:
-        cap = variant[0] if kernel == "rows" else TB
+        cap = variant[0] if kernel == "rows" else (SLAB_T if kernel == "slab" else TB)
         items = work_items(band.move_lo, band.move_hi, cap,
                            None if t_chunk is None else min(int(t_chunk), cap))
-    wi, wta, wtb = (to_device(a, cpu) for a in (items.i, items.ta, items.tb))
-    move = _rows_kernel(*variant) if kernel == "rows" else {"chunk": _move_chunk, "point": _move_point}[kernel]
+    if kernel == "slab":
+        stacked = [to_device(np.stack([tb.cost, tb.s_w]), cpu),
+                   to_device(np.stack([tb.s_lo, tb.s_lo2, tb.s_first, tb.s_stop]), cpu), tabs[8],
+                   to_device(np.stack([tb.t_lo, tb.t_lo2, tb.t_first, tb.t_stop]), cpu)]
+        work = (to_device(np.stack([items.i, items.ta, items.tb]), cpu),)
+    else:
+        stacked = tabs
+        work = tuple(to_device(a, cpu) for a in (items.i, items.ta, items.tb))
+    move = (_rows_kernel(*variant) if kernel == "rows"
+            else {"slab": _move_slab, "chunk": _move_chunk, "point": _move_point}[kernel])
     prof = np.asarray(problem.stage_profile, dtype=np.int64)
     vmax = np.asarray(problem.v_max_index, dtype=np.int64)
     om = int(problem.offset_min)
@@ -354,18 +450,20 @@ def solve_shortterm(problem: ShortTermProblem, *, kernel: str = "auto", t_chunk:
     wl, wl2, ww, wf, wsp = index_weights(np.array([float(problem.wait_dsoc) / ((soc[-1] - soc[0]) / (ns - 1))]), ns)
     wargs = (min(wc, tb.big), int(wl[0]), int(wl2[0]), float(ww[0]), int(wf[0]), int(wsp[0]))
     serial_wait = wait_kernel == "serial" or (wait_kernel == "auto" and cpu)
-    fused = kernel == "rows" and serial_wait  # the rows kernel waits in the same launch
+    # rows (with a serial wait) and slab (always) run the wait at v = 0 in the move's launch
+    fused = kernel == "slab" or (kernel == "rows" and serial_wait)
     for k in range(n - 1, -1, -1):
         w0, nw = int(items.start[k]), int(items.start[k + 1] - items.start[k])
         t_from, t_to = int(band.band_lo[k, 0]), int(band.band_hi[k, 0])
         waits = math.isfinite(wc) and nt > 1 and t_to > t_from
         if fused:
-            move(Jd, pd, nv, ns, k, int(prof[k]), int(vmax[k]), int(vmax[k + 1]), om, *tabs, mo, lo_d,
-                 tb.big, tb.thresh, wi, wta, wtb, w0, nw, *wargs, t_from, t_to if waits else t_from)
+            if nw > 0 or waits:
+                move(Jd, pd, nv, ns, k, int(prof[k]), int(vmax[k]), int(vmax[k + 1]), om, *stacked, mo, lo_d,
+                     tb.big, tb.thresh, *work, w0, nw, *wargs, t_from, t_to if waits else t_from)
             continue
         if nw > 0:
-            move(Jd, pd, nv, ns, k, int(prof[k]), int(vmax[k]), int(vmax[k + 1]), om, *tabs, mo, lo_d,
-                 tb.big, tb.thresh, wi, wta, wtb, w0, nw)
+            move(Jd, pd, nv, ns, k, int(prof[k]), int(vmax[k]), int(vmax[k + 1]), om, *stacked, mo, lo_d,
+                 tb.big, tb.thresh, *work, w0, nw)
         if waits:
             if serial_wait:
                 _wait_serial(Jd, pd, nv, ns, k, *wargs, lo_d, t_from, t_to)

@@ -145,7 +145,7 @@ def test_shortterm_brute_force(seed):
     p = _tiny_shortterm(seed)
     bf = _brute_shortterm(p)
     assert np.isfinite(bf).any() and not np.isfinite(bf).all()
-    for kernel in ("rows", "chunk", "point"):
+    for kernel in ("slab", "rows", "chunk", "point"):
         np.testing.assert_allclose(solve_shortterm(p, kernel=kernel).J[0], bf, rtol=1e-9)
     np.testing.assert_allclose(reference.solve_shortterm(p).J[0], bf, rtol=1e-9)
 
@@ -182,7 +182,7 @@ def test_analytic_pure_time_accelerates_to_limit():
     st = ShortTermProblem(t_grid=np.arange(0, 10.0001, 0.05), stage_dt=dt,
                           boundary_position_m=np.arange(n + 1.0), window_start=np.full((n + 1, 1), -np.inf),
                           window_end=np.full((n + 1, 1), np.inf), wait_cost=0.05, **common)
-    for kernel in ("rows", "chunk", "point"):
+    for kernel in ("slab", "rows", "chunk", "point"):
         plan = rollout(st, solve_shortterm(st, kernel=kernel), 0.0, 0.5, 0.0)
         np.testing.assert_array_equal(plan.velocity_index, expect)
         assert plan.time_s[-1] == pytest.approx(t_expected)

@@ -25,7 +25,7 @@ from ecotai.mpc_rollout import rollout as mpc_rollout
 
 DATA = Path(__file__).parent / "data"
 REAL = sorted(DATA.glob("route19_shortterm_*.npz"))
-KERNELS = ("rows", "chunk", "point")
+KERNELS = ("slab", "rows", "chunk", "point")
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -98,7 +98,7 @@ def test_reach_plans_equal_full_on_route19_problems(path):
     p, ex = load_shortterm(path)
     i0, soc0, bsg = int(ex["i0"]), float(ex["soc0"]), ex["stage_bsg_nm"]
     start = (float(p.v_grid[i0]), soc0, 0.0)
-    for kernel in ("rows", "point"):
+    for kernel in ("slab", "rows", "point"):
         full = solve_shortterm(p, kernel=kernel)
         red = solve_shortterm(p, kernel=kernel, start=start)
         assert red.states_swept < full.states_swept
@@ -184,3 +184,11 @@ def test_window_between_grid_times_keeps_the_rollouts_move():
     assert pr.cost == pytest.approx(pf.cost, rel=1e-9)
     np.testing.assert_array_equal(pr.offset, pf.offset)
     np.testing.assert_array_equal(pr.wait_s, pf.wait_s)
+
+
+def test_slab_needs_few_soc_points():
+    p = random_shortterm(np.random.default_rng(2), ns=20)
+    with pytest.raises(ConfigError, match="kernel"):
+        solve_shortterm(p, kernel="slab")
+    sol = solve_shortterm(p)  # auto takes rows for > 16 SoC points
+    np.testing.assert_allclose(sol.J, reference.solve_shortterm(p).J, rtol=1e-9)

@@ -42,7 +42,7 @@ def test_longterm_matches_reference(precision, seed):
     _assert_same(ours, ref, f"longterm seed {seed}")
 
 
-@pytest.mark.parametrize("kernel", ["rows", "chunk", "point"])
+@pytest.mark.parametrize("kernel", ["slab", "rows", "chunk", "point"])
 @pytest.mark.parametrize("seed", range(6))
 def test_shortterm_matches_reference(precision, kernel, seed):
     rng = np.random.default_rng(100 + seed)
@@ -78,7 +78,7 @@ def test_wait_kernels_agree(precision):
     np.testing.assert_array_equal(a.policy, b.policy)
 
 
-@pytest.mark.parametrize("kernel", ["rows", "chunk"])
+@pytest.mark.parametrize("kernel", ["slab", "rows", "chunk"])
 def test_shortterm_chunk_sizes_agree(precision, kernel):
     p = random_shortterm(np.random.default_rng(7), nt=150)
     a = solve_shortterm(p, kernel=kernel, t_chunk=1)
