@@ -23,7 +23,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from ecotai.config import load_dataclass, param, read_toml
+from ecotai.config import check_range, load_dataclass, param, read_toml
 from ecotai.errors import ConfigError
 
 MPH = 0.44704
@@ -218,6 +218,10 @@ class Scenario:
     """Seed of SUMO and of the drivers' noise."""
     lead: LeadCar = LeadCar()
     """The lead car."""
+    human_driver: DriverModel | None = None
+    """Driver model of the human-driven baseline ego (and GLOSA's SUMO driver); None = the lead's
+    model. Set it when the lead is deliberately unusual (aggressive, noisy, slow), so the baseline
+    the eco controller is judged against stays a normal driver."""
     network: Network = Network()
     """Network source."""
     source: str = ""
@@ -292,6 +296,10 @@ class Scenario:
             z += s.grade * (min(position_m, s.end_m) - s.start_m)
         return z
 
+    def human_driver_model(self) -> DriverModel:
+        """The human driver of the baseline ego: ``human_driver``, else the lead's model."""
+        return self.human_driver if self.human_driver is not None else self.lead.driver
+
     def departure_s(self, departure_index: int) -> float:
         """Lead departure time of ``departure_index`` [s]; a bad index raises ``ConfigError``."""
         if not 0 <= departure_index < len(self.departures_s):
@@ -310,6 +318,16 @@ class Scenario:
         return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
 
 
+def _check_mph(source: str, field: str, mph: float) -> None:
+    """Range-check a limit given in mph against ``Segment.speed_limit_mps``'s range, in mph,
+    so that the error names the field the user wrote."""
+    meta = {f.name: f.metadata for f in dataclasses.fields(Segment)}["speed_limit_mps"]
+    mps = mph * MPH
+    if not check_range(mps, meta):
+        allowed = f"{meta['low'] / MPH:.1f} mph <= {field.rsplit('.', 1)[-1]} <= {meta['high'] / MPH:.1f} mph"
+        raise ConfigError(source, field, f"{mph:g} mph is out of range", allowed)
+
+
 def _preprocess(raw: dict[str, Any], source: str) -> dict[str, Any]:
     """Accept ``speed_limit_mph`` in segments (converted to m/s)."""
     raw = dict(raw)
@@ -324,27 +342,57 @@ def _preprocess(raw: dict[str, Any], source: str) -> dict[str, Any]:
                 mph = s.pop("speed_limit_mph")
                 if isinstance(mph, bool) or not isinstance(mph, (int, float)):
                     raise ConfigError(source, f"segments[{i}].speed_limit_mph", f"expected a number, got {mph!r}")
+                _check_mph(source, f"segments[{i}].speed_limit_mph", float(mph))
                 s["speed_limit_mps"] = float(mph) * MPH
             out.append(s)
         raw["segments"] = out
     return raw
 
 
+SUITE_PREFIX = "suite/"
+"""Name prefix of the scenario suite (``load_scenario("suite/short_greens")``)."""
+
+
+def _scenario_root():
+    return resources.files("ecotai") / "data" / "scenarios"
+
+
 def shipped_scenarios() -> list[str]:
-    """Names of the scenarios shipped in ``ecotai/data/scenarios``."""
-    root = resources.files("ecotai") / "data" / "scenarios"
-    return sorted(p.name[:-5] for p in root.iterdir() if p.name.endswith(".toml"))
+    """Names of the scenarios shipped in ``ecotai/data/scenarios`` (the suite not included)."""
+    return sorted(p.name[:-5] for p in _scenario_root().iterdir() if p.name.endswith(".toml"))
+
+
+def suite_scenarios() -> list[str]:
+    """Names of the scenario suite (``ecotai/data/scenarios/suite/*.toml``), as ``suite/NAME``."""
+    root = _scenario_root() / "suite"
+    if not root.is_dir():
+        return []
+    return sorted(SUITE_PREFIX + p.name[:-5] for p in root.iterdir() if p.name.endswith(".toml"))
 
 
 def scenario_path(name_or_path: str | Path) -> Path:
-    """Resolve a shipped scenario name or a path to a TOML file."""
+    """Resolve a shipped scenario name (``route19``, ``suite/NAME``) or a path to a TOML file.
+
+    A directory, an unknown shipped name or an unknown suite name raises ``ConfigError``
+    (the latter two list the shipped names).
+    """
+    text = str(name_or_path)
     p = Path(name_or_path)
-    if p.suffix == ".toml" or p.exists() or "/" in str(name_or_path):
+    if p.is_dir():
+        raise ConfigError(text, "--scenario", "is a directory, not a scenario file",
+                          "a .toml file, or one of " + ", ".join(shipped_scenarios() + suite_scenarios()))
+    if text.startswith(SUITE_PREFIX) and not p.exists():
+        ref = _scenario_root() / "suite" / f"{text[len(SUITE_PREFIX):]}.toml"
+        if not ref.is_file():
+            raise ConfigError("--scenario", "name", f"{text!r} is not a suite scenario",
+                              "one of " + ", ".join(suite_scenarios()))
+        return Path(str(ref))
+    if p.suffix == ".toml" or p.exists() or "/" in text:
         return p
-    ref = resources.files("ecotai") / "data" / "scenarios" / f"{name_or_path}.toml"
+    ref = _scenario_root() / f"{text}.toml"
     if not ref.is_file():
-        raise ConfigError("--scenario", "name", f"{name_or_path!r} is neither a file nor a shipped scenario",
-                          "a .toml path or one of " + ", ".join(shipped_scenarios()))
+        raise ConfigError("--scenario", "name", f"{text!r} is neither a file nor a shipped scenario",
+                          "a .toml path or one of " + ", ".join(shipped_scenarios() + suite_scenarios()))
     return Path(str(ref))
 
 
