@@ -12,9 +12,11 @@ from ecotai.cli.common import echo_json, parse_int_range
 @click.command("compare")
 @click.option("--scenario", "scenario_name", default="route19", show_default=True,
               help="Shipped scenario name or TOML file.")
-@click.option("--departures", default="0-4", show_default=True, help="Departure indices, e.g. 0-4 or 0,2.")
-@click.option("--controllers", default="baseline,glosa,eco+cv,eco+gru,eco+oracle", show_default=True,
-              help="Comma-separated controller[+predictor] list.")
+@click.option("--departures", default=None,
+              help="Departure indices, e.g. 0-4 or 0,2 [default: 0-4; with --suite: 0].")
+@click.option("--controllers", default=None,
+              help="Comma-separated controller[+predictor] list [default: baseline,glosa,eco+cv,eco+gru,eco+oracle; "
+                   "with --suite: baseline,eco+gru].")
 @click.option("--jobs", type=click.IntRange(min=1), default=None,
               help="Worker processes [default: the CPU count, at most 4].")
 @click.option("--csv", "csv_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
@@ -22,9 +24,15 @@ from ecotai.cli.common import echo_json, parse_int_range
 @click.option("--plots", "plot_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Folder for the PNG figures [default: recordings/compare-<scenario>/].")
 @click.option("--no-plots", is_flag=True, help="Skip the figures.")
+@click.option("--suite", is_flag=True,
+              help="Run the scenario suite (ecotai/data/scenarios/suite) instead of --scenario; one line per "
+                   "scenario and controller [default controllers: baseline,eco+gru; departures: 0].")
+@click.option("--suite-filter", default=None,
+              help="With --suite: comma-separated suite names or globs, e.g. 'short_greens,long_cycle_*'.")
 @click.option("--json", "as_json", is_flag=True, help='Print {"runs": [...], "averages": [...]} as JSON.')
-def compare(scenario_name: str, departures: str, controllers: str, jobs: int | None, csv_path: Path | None,
-            plot_dir: Path | None, no_plots: bool, as_json: bool) -> None:
+def compare(scenario_name: str, departures: str | None, controllers: str | None, jobs: int | None,
+            csv_path: Path | None, plot_dir: Path | None, no_plots: bool, suite: bool, suite_filter: str | None,
+            as_json: bool) -> None:
     """Run every controller for every departure and print the comparison table.
 
     Per run and averaged over departures: fuel [g], travel time [s], fuel
@@ -33,30 +41,42 @@ def compare(scenario_name: str, departures: str, controllers: str, jobs: int | N
     (control periods the safety layer commanded) and the MPC's solve time
     (median and p95 [ms]). Trips run in parallel worker processes.
 
+    With --suite: every suite scenario (or those --suite-filter names), one
+    line per scenario and controller with fuel, SoC-corrected fuel and time
+    against that scenario's baseline, the safety columns and the ride metrics
+    (max decel/accel, comfort_exceed_s, creep_time_s, overrides per rule); a
+    refused scenario shows its error.
+
     \b
     Example:
       ecotai compare --scenario route19 --departures 0-4
       ecotai compare --departures 0 --controllers baseline,eco+gru --json
+      ecotai compare --suite --jobs 2
+      ecotai compare --suite --suite-filter 'short_greens,long_cycle_*' --json
     """
     import sys
 
     from tqdm import tqdm
 
     from ecotai import compare as C
+    from ecotai.controllers import CONTROLLERS
     from ecotai.paths import recordings_dir
     from ecotai.scenario import load_scenario
 
-    scen = load_scenario(scenario_name)
-    deps = parse_int_range(departures, "--departures")
-    for d in deps:
-        scen.departure_s(d)
-    runs = C.parse_runs(controllers)
-    from ecotai.controllers import CONTROLLERS
-
+    if suite_filter is not None and not suite:
+        raise click.BadParameter("needs --suite", param_hint="--suite-filter")
+    deps = parse_int_range(departures or ("0" if suite else "0-4"), "--departures")
+    runs = C.parse_runs(controllers or ("baseline,eco+gru" if suite else "baseline,glosa,eco+cv,eco+gru,eco+oracle"))
     for c, _ in runs:
         if c not in CONTROLLERS:
             raise click.BadParameter(f"{c!r} is not a controller (one of {', '.join(CONTROLLERS)})",
                                      param_hint="--controllers")
+    if suite:
+        _suite(suite_filter, deps, runs, jobs, csv_path, as_json)
+        return
+    scen = load_scenario(scenario_name)
+    for d in deps:
+        scen.departure_s(d)
     n = len(runs) * len(deps)
     jobs = jobs or max(1, min(os.cpu_count() or 1, 4, n))
     bar = tqdm(total=n, unit="trip", desc="compare", file=sys.stderr)
@@ -83,3 +103,40 @@ def compare(scenario_name: str, departures: str, controllers: str, jobs: int | N
     click.echo(f"CSV: {csv_path}")
     for p in pngs:
         click.echo(f"figure: {p}")
+
+
+def _suite(suite_filter: str | None, deps: list[int], runs, jobs: int | None, csv_path: Path | None,
+           as_json: bool) -> None:
+    """``compare --suite``: every selected suite scenario x controller x departure."""
+    import sys
+
+    from tqdm import tqdm
+
+    from ecotai import compare as C
+    from ecotai import suite as S
+    from ecotai.paths import recordings_dir
+    from ecotai.scenario import load_scenario
+
+    scens = [load_scenario(n) for n in S.select_suite(suite_filter)]
+    n = len(scens) * len(runs) * len(deps)
+    jobs = jobs or max(1, min(os.cpu_count() or 1, 4, n))
+    bar = tqdm(total=n, unit="trip", desc="suite", file=sys.stderr)
+
+    def done(row: dict) -> None:
+        bar.set_postfix_str(f"{row.get('scenario')} {C.label(row['controller'], row.get('predictor'))} "
+                            f"dep {row['departure']}")
+        bar.update(1)
+
+    rows = S.run_suite(scens, deps, runs, jobs=jobs, on_done=done)
+    bar.close()
+    table = S.suite_rows(rows)
+    csv_path = csv_path or recordings_dir() / "compare-suite.csv"
+    csv_path.parent.mkdir(parents=True, exist_ok=True)
+    S.write_suite_csv(table, csv_path)
+    if as_json:
+        echo_json({"runs": rows, "averages": table, "csv": str(csv_path)})
+        return
+    click.echo(f"suite: {len(scens)} scenarios, departures {', '.join(map(str, deps))}; "
+               "means over departures (violations, comfort and creep seconds summed)")
+    click.echo(S.suite_table_text(table))
+    click.echo(f"CSV: {csv_path}")
