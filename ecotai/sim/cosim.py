@@ -127,7 +127,7 @@ def run_simulation(scenario: Scenario, controller, departure_index: int = 0, rec
     tr: dict[str, list[float]] = {k: [] for k in TRACE_FIELDS}
     info: dict[str, Any] = {"status": "running", "fallbacks": 0, "solve_ms": [], "spat_mismatches": 0,
                             "max_sumo_drift_m": 0.0, "track_err2": 0.0, "n": 0,
-                            "max_overspeed_mps": -math.inf}
+                            "max_overspeed_mps": -math.inf, "overrides": [], "last_override": None}
     t_start_wall = time.monotonic()
     t_now = 0.0
     ego_start = None
@@ -238,6 +238,10 @@ def _loop(ls, trip, controller, plant, st0, ego_noise, sumo_driven, mon, lead_mo
                 info["solve_ms"].append(float(cmd.solve_ms))
             if cmd.fallback:
                 info["fallbacks"] += 1
+            rule = getattr(cmd, "override", None)
+            if rule is not None and rule != info["last_override"]:
+                log.override(t_now, st.position_m, rule, getattr(cmd, "override_reason", None))
+            info["last_override"] = rule
             log.control_step(t_now, k, st, obs, cmd, scen, rm)
         present = set(ls.vehicle.getIDList())
         trip.step_lead_noise(ls, present)
@@ -279,6 +283,7 @@ def _loop(ls, trip, controller, plant, st0, ego_noise, sumo_driven, mon, lead_mo
             if _state_char(ls.trafficlight.getRedYellowGreenState(tid)[idx]) != spat.signal_state(sig, t_prev):
                 info["spat_mismatches"] += 1
         _append(tr, t_now, front, speed, st, cmd, lead, gap, ego_sumo)
+        info["overrides"].append(info["last_override"])
         if bar is not None and k % 10 == 0:
             bar.update(max(0, min(round(front), bar.total) - bar.n))
         prev_front, prev_lead = front, lead
@@ -361,7 +366,22 @@ def _summary(scen, controller, dep, trip, st0, st, ego_start, info, mon, lead_mo
         "speed_tracking_rms_mps": float(math.sqrt(info["track_err2"] / info["n"])) if info["n"] else None,
         "engine_starts": int(getattr(st, "engine_starts", 0) - getattr(st0, "engine_starts", 0)) if st else 0,
         "seed": scen.seed,
+        **_ride(scen, controller, tr, info).summary(),
     }
+
+
+def _ride(scen, controller, tr, info):
+    """Ride metrics of the trace (``ecotai.sim.ride_metrics``) with the controller's comfort bounds
+    (``settings.problem``; the default ``ProblemSettings`` for the baseline and GLOSA)."""
+    from ecotai.problem import ProblemSettings
+    from ecotai.sim.ride_metrics import ride_metrics
+
+    bounds = getattr(getattr(controller, "settings", None), "problem", None) or ProblemSettings()
+    return ride_metrics(tr["time_s"], tr["ego_position_m"], tr["ego_speed_mps"], tr["ego_accel_mps2"], tr["gap_m"],
+                        tr["lead_speed_mps"], signals=scen.signals, stop_signs=scen.stop_signs,
+                        stop_zone_m=scen.stop_zone_m, stop_speed_mps=scen.stop_speed_mps,
+                        comfort_accel_mps2=bounds.accel_max_mps2, comfort_decel_mps2=bounds.decel_max_mps2,
+                        overrides=info["overrides"], dt_s=S.STEP_S)
 
 
 _LEAD_CACHE: dict[tuple[str, int], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}

@@ -64,6 +64,12 @@ class RunLog:
         if self.logger is not None:
             self.logger.event(f"t={event.time_s:.1f} s, {event.position_m:.1f} m: {event.detail}", "ERROR")
 
+    def override(self, t_s: float, position_m: float, rule: str, reason: str | None) -> None:
+        """A supervisor rule took over the command (logged once when it becomes active)."""
+        if self.logger is not None:
+            self.logger.event(f"t={t_s:.1f} s, {position_m:.1f} m: supervisor rule {rule}: {reason or 'no reason given'}",
+                              "WARN")
+
     def finish(self, summary: dict, events) -> None:
         if self.logger is not None:
             self.logger.finish(summary)
