@@ -13,7 +13,8 @@ arrays of the *kernel array contract* (docs/INTERFACES.md):
   ``stage_dsoc[P, nv, no, nu]``, ``stage_dt[P, nv, no]`` [s];
 - ``stage_profile[N]``, ``v_max_index[N+1]`` (speed limits, 0 at stop lines);
 - short-term extras (signal windows, waiting, lead arrays, terminal cost) are
-  assembled in :mod:`ecotai.mpc` from the pieces here.
+  assembled in :mod:`ecotai.control.planner` from the pieces here; every DP's stage
+  cost is :func:`stage_cost`.
 
 Spatial boundaries of the whole route (``RouteGrid``) are a uniform Δd grid
 with the exact positions of stop lines, signals and segment changes inserted,
@@ -46,10 +47,8 @@ class ProblemSettings:
     """Grids, cost weight and comfort bounds of the eco-driving DP."""
 
     gamma: float = param(0.8, "-", low=0.0, high=1.0)
-    """Weight of fuel against time: stage cost = γ·fuel_g + (1−γ)·dt_s [-]. On route19
-    departures 0-4 (eco + GRU-ED against the human baseline, final controller): 0.8 saved
-    12.4 % fuel at +2.8 % travel time, 0.85 13.5 % at +3.5 %, 0.9 14.0 % at +7.3 % (a green
-    missed on every departure)."""
+    """Weight of fuel against time: stage cost = γ·fuel_g + (1−γ)·dt_s; higher saves fuel at
+    the price of travel time (the README has the measured trade-off) [-]."""
     dv_mps: float = param(0.5, "m/s", low=0.05, high=5.0)
     """Velocity grid spacing [m/s]; the grid runs from 0 to the route's top speed limit."""
     ns: int = param(11, "-", low=2, high=401)
@@ -82,8 +81,7 @@ class ProblemSettings:
     """The road goes on past the route's end: the long-term terminal cost is the cost-to-go over
     an exit this long (the last segment's limit and grade) that ends within one velocity step
     of that limit, charge-sustaining. 0 = any admissible end speed is free — the plan then
-    coasts out of the route and banks kinetic energy no trip is charged for (route19 eco+gru
-    departure 0 ended at 4 m/s where the human driver ended at 15 m/s) [m]."""
+    coasts out of the route and banks kinetic energy no trip is charged for [m]."""
 
     def validate(self, source: str) -> None:
         if self.min_stage_m >= self.dd_m:
@@ -237,6 +235,20 @@ def bsg_torques(model: StageModel, grids: Grids, v0, v1, dd, grade) -> np.ndarra
     return np.where(f < 0, -f * np.asarray(gen)[..., None], f * np.asarray(mot)[..., None])
 
 
+def stage_cost(settings: ProblemSettings, fuel_g, dt_s, accel_mps2=None, time_weight: float = 1.0):
+    """The stage cost of every DP — long-term tables, short-term first stage, a stop behind a
+    standing lead: γ·fuel_g + (1−γ)·time_weight·dt_s, plus the smoothness term
+    ``accel_weight``·a²·dt_s when ``accel_mps2`` is given (non-finite dt adds no smoothness) [-].
+
+    time_weight < 1 discounts time where arriving sooner saves no trip time.
+    """
+    g = settings.gamma
+    cost = g * fuel_g + (1 - g) * time_weight * dt_s
+    if accel_mps2 is not None:
+        cost = cost + settings.accel_weight * accel_mps2**2 * np.where(np.isfinite(dt_s), dt_s, 0.0)
+    return cost
+
+
 @dataclass
 class ProfileTables:
     """Stage tables for a list of (length, grade) profiles."""
@@ -287,9 +299,7 @@ def stage_tables(model: StageModel, grids: Grids, settings: ProblemSettings,
     dt = np.asarray(dt, float)
     dsoc = np.asarray(dsoc, float)
     ok = ok & np.asarray(feas, bool) & np.isfinite(fuel) & np.isfinite(dt) & np.isfinite(dsoc)
-    g = settings.gamma
-    smooth = settings.accel_weight * accel**2 * np.where(np.isfinite(dt), dt, 0.0)
-    cost = np.where(ok, g * fuel + (1 - g) * dt + smooth, np.inf)
+    cost = np.where(ok, stage_cost(settings, fuel, dt, accel), np.inf)
     dsoc = np.where(ok, dsoc, 0.0)
     # travel time does not depend on the BSG level: take it from the first level
     dt_kin = 2 * dd[..., 0] / np.maximum(v0[..., 0] + v1[..., 0], 1e-12)

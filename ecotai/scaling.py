@@ -2,7 +2,7 @@
 
 For each setting (velocity step dv, SoC points ns, time step dt, backend) it
 builds the real problems of a scenario and vehicle with the core's problem
-builder (``ecotai.longterm.plan_longterm``, ``ecotai.mpc.ShortTermMpc``),
+builder (``ecotai.longterm.plan_longterm``, ``ecotai.control.planner.Planner``),
 times the kernel sweeps (median of repeats) and measures what the plan is
 worth:
 
@@ -96,9 +96,12 @@ def _mb(*arrays) -> float:
 def run_setting(s: ScaleSetting, scenario, vehicle, *, repeats: int = 3, precision: str = "f32",
                 warmup: bool = True) -> dict:
     """Build, solve (timed) and evaluate one setting; returns one result row."""
+    from ecotai.control.forecast import SignalInfo
+    from ecotai.control.planner import BuiltProblem, Planner
+    from ecotai.control.planner_settings import PlannerSettings
+    from ecotai.control.safety import GapParams
     from ecotai.kernels import reference, rollout
     from ecotai.longterm import plan_longterm
-    from ecotai.mpc import MpcSettings, ShortTermMpc, SignalInfo
     from ecotai.problem import (
         ProblemSettings,
         route_from_scenario,
@@ -107,7 +110,6 @@ def run_setting(s: ScaleSetting, scenario, vehicle, *, repeats: int = 3, precisi
         vehicle_stage_model,
         vehicle_standstill_model,
     )
-    from ecotai.safety import GapParams
     from ecotai.spat import green_windows
 
     row: dict = dataclasses.asdict(s)
@@ -160,16 +162,16 @@ def run_setting(s: ScaleSetting, scenario, vehicle, *, repeats: int = 3, precisi
     else:
         row.update(fuel_g=None, travel_time_s=None, soc_end=None, lt_feasible=False)
 
-    ms = MpcSettings(dt_grid_s=s.dt_s)
-    mpc = ShortTermMpc(lt, model, vehicle_standstill_model(vehicle), ps, ms, GapParams())
+    ms = PlannerSettings(dt_grid_s=s.dt_s)
+    mpc = Planner(lt, model, vehicle_standstill_model(vehicle), ps, ms, GapParams())
     sigs = [SignalInfo(position_m=float(g.position_m),
                        green_windows=tuple(green_windows(g, 0.0, ms.horizon_time_s)))
             for g in scenario.signals if g.position_m <= scenario.v2i_range_m]
     built = mpc.build(0.0, 0.0, 0.0, soc0, sigs, None, ())
-    if not isinstance(built, tuple):
+    if not isinstance(built, BuiltProblem):
         row.update(st_feasible=False)
         return row
-    sp, meta = built
+    sp = built.problem
     if warmup and s.backend != "numpy":
         solve_st(sp)
     sol, med = _timed(lambda: solve_st(sp), repeats)
@@ -178,7 +180,7 @@ def run_setting(s: ScaleSetting, scenario, vehicle, *, repeats: int = 3, precisi
     row.update(st_stages=nst, st_states=v1 * s1 * t1, st_controls=nc1, st_solve_s=round(med, 5),
                st_evals_per_s=float(f"{nst * v1 * s1 * t1 * nc1 / med:.4g}"),
                st_mem_mb=round(_mb(sol.J, sol.policy, sp.stage_cost, sp.stage_dsoc, sp.stage_dt), 2))
-    sp_plan = rollout(sp, sol, float(sp.v_grid[int(meta["i0"])]), float(meta["soc0"]), 0.0)
+    sp_plan = rollout(sp, sol, float(sp.v_grid[built.i0]), built.soc0, 0.0)
     row.update(st_feasible=bool(sp_plan.feasible[-1]),
                st_horizon_time_s=round(float(sp_plan.time_s[-1]), 3) if sp_plan.feasible[-1] else None,
                st_cost=round(float(sp_plan.cost), 4) if sp_plan.feasible[-1] else None)

@@ -15,8 +15,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ecotai.control.safety import GapParams, idm_accel
 from ecotai.controllers.base import LeadObs, Observation, SignalObs
-from ecotai.safety import GapParams, idm_accel
 from ecotai.spat import green_windows, signal_state, time_to_switch
 
 

@@ -1,4 +1,4 @@
-"""Short-term MPC: signal windows, the predicted-lead gap, a blocking stopped lead,
+"""Planner: signal windows, the predicted-lead gap, a blocking stopped lead, plan modes,
 Taichi against the NumPy reference on problems built from the real vehicle."""
 
 from __future__ import annotations
@@ -8,10 +8,15 @@ import dataclasses
 import numpy as np
 import pytest
 from ecotai.kernels import reference as kref
+from ecotai.kernels.rollout import rollout
 
+from ecotai.control.forecast import LeadForecast, SignalInfo
+from ecotai.control.plan import PlanMode, Trajectory
+from ecotai.control.planner import Planner
+from ecotai.control.planner_settings import PlannerSettings
+from ecotai.control.safety import GapParams
+from ecotai.control.stops import stop_point_m
 from ecotai.longterm import plan_longterm
-from ecotai.mpc import LeadForecast, MpcSettings, ShortTermMpc, SignalInfo
-from ecotai.mpc_stop import stop_point_m
 from ecotai.problem import (
     ProblemSettings,
     RouteData,
@@ -20,12 +25,11 @@ from ecotai.problem import (
     vehicle_stage_model,
     vehicle_standstill_model,
 )
-from ecotai.safety import GapParams
 
 ROUTE = RouteData(length_m=600.0, segments=((0.0, 600.0, 14.0, 0.0),), stop_signs_m=(590.0,),
                   signals_m=(300.0,))
 PS = ProblemSettings(dv_mps=1.0, ns=5, nu=3, soc_halfspan=0.04)
-MS = MpcSettings(horizon_stages=14, dt_grid_s=1.0, horizon_time_s=60.0, backend="numpy",
+MS = PlannerSettings(horizon_stages=14, dt_grid_s=1.0, horizon_time_s=60.0, backend="numpy",
                  precision="f64")
 GAP = GapParams()
 
@@ -38,7 +42,13 @@ def mpc():
     model = vehicle_stage_model(veh)
     lt = plan_longterm(ROUTE, model, PS, 0.55, vehicle_soc_bounds(veh), vehicle_bsg_limits_nm(veh),
                        solver=kref.solve_longterm)
-    return ShortTermMpc(lt, model, vehicle_standstill_model(veh), PS, MS, GAP)
+    return Planner(lt, model, vehicle_standstill_model(veh), PS, MS, GAP)
+
+
+def _dp(result, mode=PlanMode.DP) -> Trajectory:
+    """The trajectory of a result in the expected mode."""
+    assert result.mode is mode, (result.mode, result.reason)
+    return result.trajectory
 
 
 def _crossing_time(plan, x_line):
@@ -52,14 +62,13 @@ def test_red_light_plan_crosses_only_in_green(mpc):
     line = 300.0 - PS.stop_setback_m
     # red now, green from now + 25 s: at 12 m/s the ego would arrive after ~8 s
     sig = SignalInfo(300.0, ((now + 25.0, now + 60.0),))
-    plan = mpc.plan(now, 200.0, 12.0, 0.55, [sig], None)
-    assert plan.feasible
+    plan = _dp(mpc.plan(now, 200.0, 12.0, 0.55, [sig], None))
     t_cross, _ = _crossing_time(plan, line)
     assert t_cross >= now + 25.0 + MS.green_start_margin_s - 1e-6
     assert t_cross <= now + 60.0 - MS.green_end_margin_s + 1e-6
     assert np.all(plan.speed_mps <= 14.0 + 1e-9)
     # the same without the signal goes through earlier
-    free = mpc.plan(now, 200.0, 12.0, 0.55, [], None)
+    free = _dp(mpc.plan(now, 200.0, 12.0, 0.55, [], None))
     assert _crossing_time(free, line)[0] < t_cross
 
 
@@ -68,8 +77,7 @@ def test_missed_green_waits_for_the_next_one(mpc):
     line = 300.0 - PS.stop_setback_m
     # green now but ending in 3 s (too soon to reach the line 98 m away); next green in 40 s
     sig = SignalInfo(300.0, ((now, now + 3.0), (now + 40.0, now + 80.0)))
-    plan = mpc.plan(now, 200.0, 10.0, 0.55, [sig], None)
-    assert plan.feasible
+    plan = _dp(mpc.plan(now, 200.0, 10.0, 0.55, [sig], None))
     t_cross, _ = _crossing_time(plan, line)
     assert t_cross >= now + 40.0 + MS.green_start_margin_s - 1e-6
 
@@ -78,9 +86,9 @@ def test_plan_keeps_safe_gap_to_predicted_lead(mpc):
     now = 0.0
     x0, v0 = 100.0, 12.0
     lead = LeadForecast(position_m=x0 + 60.0, speed_mps=8.0, pred_speed_mps=np.full(50, 8.0))
-    plan = mpc.plan(now, x0, v0, 0.55, [], lead)
-    assert plan.feasible
-    lead_at = np.interp(plan.time_s, plan.lead_time_s, plan.lead_position_m)
+    res = mpc.plan(now, x0, v0, 0.55, [], lead)
+    plan = _dp(res)
+    lead_at = np.interp(plan.time_s, res.lead_time_s, res.lead_position_m)
     vl = 8.0
     for x, t, v, xl in zip(plan.position_m, plan.time_s, plan.speed_mps, lead_at, strict=True):
         if t <= now:
@@ -88,18 +96,18 @@ def test_plan_keeps_safe_gap_to_predicted_lead(mpc):
         d_safe = max(GAP.d0_m, GAP.safe_gap_m(v, vl)) + MS.gap_margin_m
         assert xl - x >= d_safe - 1e-6
     # the lead slows the ego down compared with a free road
-    free = mpc.plan(now, x0, v0, 0.55, [], None)
+    free = _dp(mpc.plan(now, x0, v0, 0.55, [], None))
     assert plan.time_s[-1] - plan.time_s[0] > 0
     assert np.mean(plan.speed_mps) < np.mean(free.speed_mps)
 
 
 def test_stopped_lead_close_ahead_holds_the_ego(mpc):
     lead = LeadForecast(position_m=108.0, speed_mps=0.0, pred_speed_mps=np.zeros(50))
-    plan = mpc.plan(50.0, 100.0, 0.0, 0.55, [], lead)
-    assert plan.feasible and np.all(plan.speed_mps == 0.0)
-    # moving fast towards it there is no feasible plan: the safety layer must act
-    plan = mpc.plan(50.0, 100.0, 12.0, 0.55, [], lead)
-    assert not plan.feasible
+    plan = _dp(mpc.plan(50.0, 100.0, 0.0, 0.55, [], lead), PlanMode.KINEMATIC_STOP)
+    assert np.all(plan.speed_mps == 0.0)
+    # moving fast towards it there is no feasible plan: the supervisor must act
+    res = mpc.plan(50.0, 100.0, 12.0, 0.55, [], lead)
+    assert res.mode is PlanMode.INFEASIBLE and res.trajectory is None and "m/s^2" in res.reason
 
 
 @pytest.mark.parametrize("gap", [6.5, 8.0])
@@ -111,35 +119,31 @@ def test_standing_behind_a_lead_that_will_start_stands(mpc, gap):
     lead = LeadForecast(position_m=107.0 + gap, speed_mps=0.0,
                         pred_speed_mps=np.clip(1.5 * (t - 3.0), 0.0, 12.0))
     built = mpc.build(50.0, 107.0, 0.0, 0.55, [], lead, ())
-    J, _ = mpc.solve_problem(built[0])
-    from ecotai.mpc import rollout
-
-    assert not rollout(built[0], J, built[1]["i0"], built[1]["soc0"], 0.0,
-                       built[1]["stage_bsg_nm"])["feasible"]
-    plan = mpc.plan(50.0, 107.0, 0.0, 0.55, [], lead)
-    assert plan.feasible and np.all(plan.speed_mps == 0.0)
+    sol = mpc.solve(built.problem)
+    assert not rollout(built.problem, sol, 0.0, built.soc0, 0.0).feasible[-1]
+    plan = _dp(mpc.plan(50.0, 107.0, 0.0, 0.55, [], lead), PlanMode.KINEMATIC_STOP)
+    assert np.all(plan.speed_mps == 0.0)
     assert plan.time_s[-1] - 50.0 == pytest.approx(MS.control_period_s)
     # creeping up at 3.5 m/s to the same waiting lead 13 m ahead: a constant-deceleration stop
     creep = dataclasses.replace(lead, position_m=117.0)
     built = mpc.build(50.0, 104.0, 3.5, 0.55, [], creep, ())
-    J, _ = mpc.solve_problem(built[0])
-    assert not rollout(built[0], J, built[1]["i0"], built[1]["soc0"], 0.0,
-                       built[1]["stage_bsg_nm"])["feasible"]
-    plan = mpc.plan(50.0, 104.0, 3.5, 0.55, [], creep)
-    assert plan.feasible and plan.speed_mps[-1] == 0.0
+    sol = mpc.solve(built.problem)
+    assert not rollout(built.problem, sol, float(built.problem.v_grid[built.i0]), built.soc0, 0.0).feasible[-1]
+    plan = _dp(mpc.plan(50.0, 104.0, 3.5, 0.55, [], creep), PlanMode.KINEMATIC_STOP)
+    assert plan.speed_mps[-1] == 0.0
     assert plan.position_m[-1] == pytest.approx(117.0 - GAP.d0_m - MS.gap_margin_m)
     # far enough behind, the DP's own plan drives off
     lead_far = dataclasses.replace(lead, position_m=120.0)
-    plan = mpc.plan(50.0, 107.0, 0.0, 0.55, [], lead_far)
-    assert plan.feasible and plan.speed_mps.max() > 1.0
+    plan = _dp(mpc.plan(50.0, 107.0, 0.0, 0.55, [], lead_far))
+    assert plan.speed_mps.max() > 1.0
 
 
 def test_slow_approach_to_a_standing_lead_stops_behind_it(mpc):
     """Closer to a standing lead than one stage: a constant-deceleration stop d0 + margin
     behind it, the BSG left to the ECM (was an infeasible plan and a fallback)."""
     lead = LeadForecast(position_m=120.0, speed_mps=0.0, pred_speed_mps=np.zeros(50))
-    plan = mpc.plan(50.0, 107.0, 3.0, 0.55, [], lead)  # boundary 110 is within min_first_stage_m
-    assert plan.feasible
+    # boundary 110 is within min_first_stage_m
+    plan = _dp(mpc.plan(50.0, 107.0, 3.0, 0.55, [], lead), PlanMode.KINEMATIC_STOP)
     stop = 120.0 - GAP.d0_m - MS.gap_margin_m
     assert plan.position_m[-1] == pytest.approx(stop)
     assert plan.speed_mps[-1] == 0.0
@@ -151,20 +155,19 @@ def test_slow_approach_to_a_standing_lead_stops_behind_it(mpc):
     # a red line (or an unserved stop) before the lead ends the stop there instead
     red = SignalInfo(300.0, ((200.0, 240.0),))
     lead2 = LeadForecast(position_m=310.0, speed_mps=0.0, pred_speed_mps=np.zeros(50))
-    assert stop_point_m(295.0, 2.0, 50.0, lead2, [red], [], 6.0, 2.0) == 298.0
+    assert stop_point_m(295.0, 2.0, 50.0, lead2, [red], [], 6.0, 2.0, 0.3) == 298.0
     green = SignalInfo(300.0, ((0.0, 240.0),))
-    assert stop_point_m(295.0, 2.0, 50.0, lead2, [green], [], 6.0, 2.0) == 304.0
-    assert stop_point_m(295.0, 2.0, 50.0, lead2, [green], [301.0], 6.0, 2.0) == 301.0
+    assert stop_point_m(295.0, 2.0, 50.0, lead2, [green], [], 6.0, 2.0, 0.3) == 304.0
+    assert stop_point_m(295.0, 2.0, 50.0, lead2, [green], [301.0], 6.0, 2.0, 0.3) == 301.0
 
 
 def test_stop_sign_is_a_stop_unless_served(mpc):
     k_stop = mpc.lt.route_grid.stop_boundaries[-1]
-    plan = mpc.plan(0.0, 450.0, 12.0, 0.58, [], None)
-    assert plan.feasible
+    plan = _dp(mpc.plan(0.0, 450.0, 12.0, 0.58, [], None))
     x_stop = mpc.lt.route_grid.boundary_position_m[k_stop]
     k = int(np.argmin(np.abs(plan.position_m - x_stop)))
     assert plan.speed_mps[k] == 0.0
-    served = mpc.plan(0.0, 450.0, 12.0, 0.58, [], None, served_stops=(k_stop,))
+    served = _dp(mpc.plan(0.0, 450.0, 12.0, 0.58, [], None, served_stops=(k_stop,)))
     k = int(np.argmin(np.abs(served.position_m - x_stop)))
     assert served.speed_mps[k] > 0.0
 
@@ -174,7 +177,7 @@ def test_taichi_equals_reference_on_a_built_problem(mpc):
 
     sig = SignalInfo(300.0, ((20.0, 45.0),))
     lead = LeadForecast(position_m=200.0, speed_mps=9.0, pred_speed_mps=np.linspace(9.0, 6.0, 50))
-    prob, _ = mpc.build(0.0, 150.0, 11.3, 0.553, [sig], lead, ())
+    prob = mpc.build(0.0, 150.0, 11.3, 0.553, [sig], lead, ()).problem
     ref = kref.solve_shortterm(prob)
     ti = solve_shortterm(prob)
     fin = np.isfinite(ref.J)
@@ -184,21 +187,20 @@ def test_taichi_equals_reference_on_a_built_problem(mpc):
 
 
 def test_horizon_follows_settings(mpc):
-    prob, meta = mpc.build(0.0, 123.0, 10.0, 0.55, [], None, ())
+    built = mpc.build(0.0, 123.0, 10.0, 0.55, [], None, ())
+    prob = built.problem
     assert prob.n_stages == MS.horizon_stages
     assert prob.boundary_position_m[0] == pytest.approx(123.0)
     assert prob.t_grid[-1] == pytest.approx(MS.horizon_time_s)
     # first stage starts from the actual speed: its row is the start index's
-    assert meta["i0"] == 10
+    assert built.i0 == 10
     ms2 = dataclasses.replace(MS, horizon_stages=5)
-    m2 = ShortTermMpc(mpc.lt, mpc.model, lambda d: (0.0, 0.0), PS, ms2, GAP)
-    assert m2.build(0.0, 123.0, 10.0, 0.55, [], None, ())[0].n_stages == 5
+    m2 = Planner(mpc.lt, mpc.first.model, lambda d: (0.0, 0.0), PS, ms2, GAP)
+    assert m2.build(0.0, 123.0, 10.0, 0.55, [], None, ()).problem.n_stages == 5
 
 
 def _staircase_plan():
     """17 → 13 m/s in 0.5 m/s steps: each step a 10 m braking stage, then a 10 m cruise stage."""
-    from ecotai.mpc import MpcPlan
-
     v = [17.0]
     for _ in range(8):
         v += [v[-1] - 0.5, v[-1] - 0.5]
@@ -206,9 +208,8 @@ def _staircase_plan():
     dt = 2 * 10.0 / (v[1:] + v[:-1])
     t = np.concatenate([[100.0], 100.0 + np.cumsum(dt)])
     n = len(v)
-    return MpcPlan(feasible=True, position_m=10.0 * np.arange(n), time_s=t, depart_s=t.copy(),
-                   speed_mps=v, soc=np.full(n, 0.55), bsg_torque_nm=np.zeros(n), solve_ms=0.0,
-                   build_ms=0.0, cost=0.0)
+    return Trajectory(position_m=10.0 * np.arange(n), time_s=t, depart_s=t.copy(),
+                      speed_mps=v, soc=np.full(n, 0.55), bsg_torque_nm=np.zeros(n))
 
 
 def test_mean_speed_is_the_exact_time_mean_of_the_plan():

@@ -112,7 +112,7 @@ def test_log_dp_records_the_cost_to_go_slice(tmp_path):
     assert s["status"] == "arrived"
     assert seen, "the eco plan carries no cost-to-go"
     j = seen[len(seen) // 2]
-    assert j.ndim == 2 and j.shape[0] == FAST.mpc.horizon_stages + 1
+    assert j.ndim == 2 and j.shape[0] == FAST.planner.horizon_stages + 1
     assert np.isfinite(j).any() and np.nanmin(j) >= 0.0
     reader = RrdReader(path)
     store = reader.recordings()[0]

@@ -9,15 +9,17 @@ import numpy as np
 import pytest
 from eco_loop import run_loop  # noqa: E402
 
+from ecotai.control.planner_settings import PlannerSettings
+from ecotai.control.thresholds import Thresholds
+from ecotai.control.tracker import TrackerSettings
 from ecotai.controllers.base import LeadObs, Observation, SignalObs
 from ecotai.controllers.eco import EcoController, EcoSettings, check_scenario
 from ecotai.errors import EcotaiError
-from ecotai.mpc import MpcSettings
 from ecotai.problem import ProblemSettings
 from ecotai.scenario import Scenario, Segment, Signal, StopSign
 
 FAST = EcoSettings(problem=ProblemSettings(dv_mps=1.0, ns=5, nu=3, soc_halfspan=0.05),
-                   mpc=MpcSettings(horizon_stages=12, dt_grid_s=1.0, horizon_time_s=60.0))
+                   planner=PlannerSettings(horizon_stages=12, dt_grid_s=1.0, horizon_time_s=60.0))
 
 
 def mini(offset_s: float = 20.0) -> Scenario:
@@ -61,6 +63,7 @@ def test_hard_minimum_gap_triggers_the_fallback(vehicle):
     cmd = c.command(obs)
     assert cmd.fallback and cmd.target_speed_mps < 10.0
     assert c.fallbacks == 1 and "hard minimum" in c.events[0].reason
+    assert cmd.override == "safe_gap" and "hard minimum" in cmd.override_reason
 
 
 def test_history_is_10hz_from_1hz_observations(vehicle):
@@ -71,8 +74,8 @@ def test_history_is_10hz_from_1hz_observations(vehicle):
         obs = Observation(time_s=float(k), position_m=100.0 + 8 * k, speed_mps=8.0, accel_mps2=0.0,
                           soc=0.55, lead=LeadObs(40.0, vl, 1.0, 140.0 + 8 * k), signals=(sig,),
                           next_stop_sign_m=640.0, speed_limit_mps=13.4, grade=0.0)
-        c._update_history(obs)
-    h = np.asarray(c.history)
+        c.observe(obs)
+    h = np.asarray(c.forecaster.history.rows)
     assert h.shape == (11, 3)
     assert np.allclose(h[1:, 0], np.linspace(8.1, 9.0, 10))
     # distance from the lead's rear bumper to the next signal, 500 m when none is known
@@ -113,7 +116,7 @@ def test_stop_sign_dwell_depends_on_the_cross_traffic_observation(vehicle, cross
     """Standing at a stop line: 1 s when the cross street is seen clear, 5 s when not observed."""
     c = EcoController(predictor="cv", settings=FAST, vehicle=vehicle)
     c.reset(mini(), 0)
-    dwell = FAST.stop_dwell_blind_s if blind else FAST.stop_dwell_s
+    dwell = FAST.supervisor.stop_dwell_blind_s if blind else FAST.supervisor.stop_dwell_s
     targets = [(t, c.command(_at_stop(t, cross)).target_speed_mps) for t in np.arange(100.0, 107.0, 0.1)]
     held = [t for t, v in targets if v == 0.0]
     assert held[0] == pytest.approx(100.0) and held[-1] == pytest.approx(100.0 + dwell - 0.1, abs=1e-6)
@@ -138,7 +141,7 @@ class _Creeping:
 
 
 def test_a_standing_lead_is_forecast_standing(vehicle):
-    st = dataclasses.replace(FAST, standing_lead_mps=0.5)
+    st = dataclasses.replace(FAST, thresholds=Thresholds(forecast_standing_lead_mps=0.5))
     c = EcoController(predictor="gru", settings=st, vehicle=vehicle, predictor_obj=_Creeping())
     c.reset(mini(), 0)
 
@@ -147,12 +150,12 @@ def test_a_standing_lead_is_forecast_standing(vehicle):
                            lead=LeadObs(gap_m=30.0, speed_mps=v_lead, accel_mps2=0.0, position_m=130.0),
                            signals=(), next_stop_sign_m=640.0, speed_limit_mps=13.4, grade=0.0)
 
-    assert np.all(c._forecast(obs(0.2)).pred_speed_mps == 0.0)
-    assert np.all(c._forecast(obs(3.0)).pred_speed_mps == 1.0)
-    off = EcoController(predictor="gru", settings=dataclasses.replace(FAST, standing_lead_mps=0.0),
+    assert np.all(c.forecaster.forecast(obs(0.2)).pred_speed_mps == 0.0)
+    assert np.all(c.forecaster.forecast(obs(3.0)).pred_speed_mps == 1.0)
+    off = EcoController(predictor="gru", settings=dataclasses.replace(FAST, thresholds=Thresholds(forecast_standing_lead_mps=0.0)),
                         vehicle=vehicle, predictor_obj=_Creeping())
     off.reset(mini(), 0)
-    assert np.all(off._forecast(obs(0.2)).pred_speed_mps == 1.0)
+    assert np.all(off.forecaster.forecast(obs(0.2)).pred_speed_mps == 1.0)
 
 
 def test_lead_signal_distance_is_from_the_map_within_the_leads_v2i_range(vehicle):
@@ -166,9 +169,9 @@ def test_lead_signal_distance_is_from_the_map_within_the_leads_v2i_range(vehicle
                            signals=(), next_stop_sign_m=640.0, speed_limit_mps=13.4, grade=0.0)
 
     # the ego's V2I list is empty here; the lead is 100 m before the signal at 350 m
-    assert c._lead_signal_dist(obs(50.0, 200.0)) == pytest.approx(100.0)
-    assert c._lead_signal_dist(obs(0.0, 20.0)) == 500.0  # 330 m away: beyond V2I range
-    assert c._lead_signal_dist(obs(300.0, 100.0)) == 500.0  # past the last signal
+    assert c.forecaster.lead_signal_dist(obs(50.0, 200.0)) == pytest.approx(100.0)
+    assert c.forecaster.lead_signal_dist(obs(0.0, 20.0)) == 500.0  # 330 m away: beyond V2I range
+    assert c.forecaster.lead_signal_dist(obs(300.0, 100.0)) == 500.0  # past the last signal
 
 
 class _Recording(EcoController):
@@ -203,9 +206,9 @@ def test_replans_do_not_step_the_target(vehicle):
     # Δa * 0.4 m/s in one 0.1 s call unless the step is faded out over replan_blend_s
     # (the plan's own speed as the target: the mean over target_window_s bends the target's
     # rate between re-plans too)
-    plain = dataclasses.replace(FAST, target_window_s=0.0)
+    plain = dataclasses.replace(FAST, tracker=TrackerSettings(target_window_s=0.0))
     on = _replan_steps(plain, vehicle)
-    off = _replan_steps(dataclasses.replace(plain, replan_blend_s=0.0), vehicle)
+    off = _replan_steps(dataclasses.replace(plain, tracker=TrackerSettings(target_window_s=0.0, replan_blend_s=0.0)), vehicle)
     assert len(on) > 20 and len(off) > 20
     assert off.max() > 0.2  # without the fade: a re-plan changes the commanded accel by > 2 m/s^2
     assert on.max() < 0.25 * off.max()

@@ -126,7 +126,7 @@ def test_a_plan_kept_between_solves_is_logged_once(tmp_path):
 
 
 def test_d_safe_from_the_gap_rule_when_not_given(tmp_path):
-    from ecotai.safety import GapParams
+    from ecotai.control.safety import GapParams
 
     rule = GapParams(d0_m=4.0, time_gap_s=1.5, accel_mps2=1.0, decel_mps2=4.0)
     path = tmp_path / "dsafe.rrd"

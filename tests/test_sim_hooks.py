@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from types import SimpleNamespace
 
-from ecotai.safety import GapParams
+from ecotai.control.safety import GapParams
 from ecotai.scenario import load_scenario
 from ecotai.sim.hooks import RunLog
 

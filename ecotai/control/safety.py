@@ -1,12 +1,11 @@
-"""Safety layer: the fallback that commands a step when the MPC cannot.
+"""The safe-gap rule and the IDM fallback the supervisor commands when the planner cannot.
 
-Two triggers: the short-term DP has no feasible plan, or the measured gap to
-the lead drops below a hard minimum. The fallback is an IDM-style
-(intelligent driver model) acceleration, taken as the minimum over every
-obstacle ahead — the lead car, the stop line of a red or yellow signal that
-can still be stopped for, and the stop line of a stop sign not yet served —
-and turned into a target speed for the next step. Every fallback is returned
-as a ``FallbackEvent`` so the controller can record and count it.
+Two triggers (``ecotai.control.supervisor``): the planner has no feasible plan,
+or the measured gap to the lead drops below a hard minimum. The fallback is an
+IDM-style (intelligent driver model) acceleration, taken as the minimum over
+every obstacle ahead — the lead car, the stop line of a red or yellow signal
+that can still be stopped for, and the stop line of a stop sign not yet served
+— and turned into a target speed for the next step.
 """
 
 from __future__ import annotations
@@ -48,20 +47,8 @@ class SafetyParams:
     """A red/yellow stop line is an obstacle only if stopping needs less than this [m/s^2]."""
     lead_gap_margin_m: float = param(1.5, "m", low=0.0, high=20.0)
     """The fallback's standstill gap to the lead is d0 plus this [m]."""
-    line_gap_m: float = param(1.0, "m", low=0.0, high=10.0)
-    """Standstill distance kept to a stop line [m]."""
     idm_delta: float = param(4.0, "-", low=1.0, high=10.0)
     """IDM free-road exponent [-]."""
-
-
-@dataclass(frozen=True)
-class FallbackEvent:
-    """One fallback step: when, where and why."""
-
-    time_s: float
-    position_m: float
-    reason: str
-    target_speed_mps: float
 
 
 def idm_accel(v: float, v_des: float, gap_m: float | None, v_obst: float, gap: GapParams,
@@ -75,41 +62,28 @@ def idm_accel(v: float, v_des: float, gap_m: float | None, v_obst: float, gap: G
     return gap.accel_mps2 * (free - (s_star / max(gap_m, 0.1)) ** 2)
 
 
-class SafetyLayer:
-    """Decides when to fall back and what the fallback commands."""
+def fallback_target(obs, gap: GapParams, params: SafetyParams, line_gap_m: float, dt_s: float,
+                    pending_stop_m: float | None = None) -> float:
+    """IDM braking over every obstacle ahead: the target speed one step ``dt_s`` ahead [m/s].
 
-    def __init__(self, gap: GapParams | None = None, params: SafetyParams | None = None):
-        self.gap = gap or GapParams()
-        self.params = params or SafetyParams()
-
-    def gap_too_small(self, obs) -> bool:
-        """Measured gap below the hard minimum."""
-        return obs.lead is not None and obs.lead.gap_m < self.params.hard_min_gap_m
-
-    def fallback(self, obs, reason: str, dt_s: float, pending_stop_m: float | None = None
-                 ) -> FallbackEvent:
-        """IDM braking over every obstacle ahead; returns the event with the target speed.
-
-        pending_stop_m: route position of a stop-sign line not yet served (None if none).
-        """
-        p, g = self.params, self.gap
-        v = max(obs.speed_mps, 0.0)
-        v_des = max(obs.speed_limit_mps, 0.1)
-        accels = [idm_accel(v, v_des, None, 0.0, g, 0.0, p.idm_delta)]
-        if obs.lead is not None:
-            accels.append(idm_accel(v, v_des, obs.lead.gap_m, obs.lead.speed_mps, g,
-                                    g.d0_m + p.lead_gap_margin_m, p.idm_delta))
-        for sig in obs.signals:
-            d = sig.position_m - obs.position_m
-            if d <= 0 or sig.state == "G":
-                continue
-            # a red/yellow line is an obstacle if it can still be stopped for
-            if v * v / (2 * max(d - p.line_gap_m, 0.1)) <= p.stoppable_decel_mps2:
-                accels.append(idm_accel(v, v_des, d, 0.0, g, p.line_gap_m, p.idm_delta))
-        if pending_stop_m is not None and pending_stop_m > obs.position_m:
-            accels.append(idm_accel(v, v_des, pending_stop_m - obs.position_m, 0.0, g,
-                                    p.line_gap_m, p.idm_delta))
-        a = max(min(accels), -p.emergency_decel_mps2)
-        target = max(0.0, min(v + a * dt_s, v_des))
-        return FallbackEvent(time_s=obs.time_s, position_m=obs.position_m, reason=reason,
-                             target_speed_mps=target)
+    line_gap_m: standstill distance kept to a closed stop line [m]; pending_stop_m: route
+    position of a stop-sign line not yet served (None if none).
+    """
+    p, g = params, gap
+    v = max(obs.speed_mps, 0.0)
+    v_des = max(obs.speed_limit_mps, 0.1)
+    accels = [idm_accel(v, v_des, None, 0.0, g, 0.0, p.idm_delta)]
+    if obs.lead is not None:
+        accels.append(idm_accel(v, v_des, obs.lead.gap_m, obs.lead.speed_mps, g,
+                                g.d0_m + p.lead_gap_margin_m, p.idm_delta))
+    for sig in obs.signals:
+        d = sig.position_m - obs.position_m
+        if d <= 0 or sig.state == "G":
+            continue
+        # a red/yellow line is an obstacle if it can still be stopped for
+        if v * v / (2 * max(d - line_gap_m, 0.1)) <= p.stoppable_decel_mps2:
+            accels.append(idm_accel(v, v_des, d, 0.0, g, line_gap_m, p.idm_delta))
+    if pending_stop_m is not None and pending_stop_m > obs.position_m:
+        accels.append(idm_accel(v, v_des, pending_stop_m - obs.position_m, 0.0, g, line_gap_m, p.idm_delta))
+    a = max(min(accels), -p.emergency_decel_mps2)
+    return max(0.0, min(v + a * dt_s, v_des))

@@ -16,8 +16,10 @@ Two kinds of controllers plug into the same loop:
   the plant follows SUMO's speed to compute fuel and SoC with its ECM.
   ``command`` is still called (for logging); its target speed is ignored.
 
-``reset(scenario, departure_index)`` is called before SUMO starts, so a
-controller may call ``ecotai.sim.lead_trajectory`` there (oracle predictor).
+``reset(scenario, departure_index)`` is called before SUMO starts. A controller
+with ``needs_lead_truth`` True (the eco controller with the oracle predictor) is
+first given the lead's true future by the simulation:
+``set_lead_truth(time_s, speed_mps)`` (controllers never import ``ecotai.sim``).
 A plant-driven controller may have an ``insert_gap_m`` attribute [m]: SUMO then
 inserts the ego only once the gap to the lead is at least that (the ego must not
 start inside its own safe gap).
@@ -105,6 +107,11 @@ class Command:
     """Solver wall time [ms]."""
     plan: dict | None = None
     """Arrays for logging: planned position_m, time_s, speed_mps, soc; lead prediction."""
+    override: str | None = None
+    """Name of the supervisor rule that changed this command (``ecotai.control.supervisor``:
+    safe_gap, no_plan, stop_dwell, stop_approach); None when the tracked plan went through."""
+    override_reason: str | None = None
+    """Why the rule applied (the measured gap, the stop line, ...); None without an override."""
 
 
 @dataclass(frozen=True)

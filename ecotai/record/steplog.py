@@ -143,10 +143,10 @@ class SimLogger:
         ``position_m``; timing fields are stored too when present).
         ``safe_gap``: the rule for ``gap/d_safe_m`` when ``step`` gets no ``d_safe_m``: an
         object with ``safe_gap_m(v_mps, v_lead_mps)`` (e.g. the controller's
-        ``ecotai.safety.GapParams``); default ``GapParams()``.
+        ``ecotai.control.safety.GapParams``); default ``GapParams()``.
         """
         if safe_gap is None:
-            from ecotai.safety import GapParams
+            from ecotai.control.safety import GapParams
 
             safe_gap = GapParams()
         self._safe_gap = safe_gap

@@ -112,6 +112,9 @@ def run_simulation(scenario: Scenario, controller, departure_index: int = 0, rec
     """
     rm = network or build_network(scenario)
     trip = _Trip(scenario, rm, departure_index)
+    if getattr(controller, "needs_lead_truth", False):  # the oracle predictor's true future
+        t_lead, _, v_lead = lead_trajectory(scenario, departure_index, network=rm)
+        controller.set_lead_truth(t_lead, v_lead)
     controller.reset(scenario, departure_index)
     sumo_driven = bool(getattr(controller, "uses_sumo_driver", False))
     driver = getattr(controller, "sumo_driver", None) if sumo_driven else None

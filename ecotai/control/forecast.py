@@ -1,0 +1,119 @@
+"""The lead's forecast: the 10 Hz feature history and the predictor that reads it.
+
+The history {speed, acceleration, distance to the lead's next signal (500 m
+when none is known within V2I range)} is kept at 10 Hz; samples missed between
+sparser observations (a 1 s control period) are filled by linear interpolation
+between the two observations. The forecast is the lead's present position and
+speed plus the predicted speed every ``pred_dt_s``; a standing lead is forecast
+to stand (``Thresholds.forecast_standing_lead_mps``). The oracle's true future
+is injected by whoever simulates the trip (``set_truth``): this module never
+runs a simulation.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+HISTORY_DT_S = 0.1
+NO_SIGNAL_DIST_M = 500.0
+
+
+@dataclass(frozen=True)
+class SignalInfo:
+    """A signal as the planner sees it: stop-line position and absolute green windows."""
+
+    position_m: float
+    green_windows: tuple[tuple[float, float], ...]
+
+
+@dataclass(frozen=True)
+class LeadForecast:
+    """The lead car now and its predicted speed at now + dt, now + 2 dt, ..."""
+
+    position_m: float
+    """Rear-bumper route position now (ego position + measured gap) [m]."""
+    speed_mps: float
+    """Measured speed now [m/s]."""
+    pred_speed_mps: np.ndarray
+    """Predicted speed at now + dt·(1, 2, ...) [m/s]."""
+    pred_dt_s: float = HISTORY_DT_S
+    """Step of ``pred_speed_mps`` [s]."""
+
+
+class LeadHistory:
+    """The lead's feature rows at 10 Hz, newest last, at most ``n`` of them."""
+
+    def __init__(self, n: int):
+        self.n = int(n)
+        self.rows: list[tuple[float, float, float]] = []
+        self.last_t = -math.inf
+
+    def add(self, t_s: float, row: tuple[float, float, float]) -> None:
+        """Append the row observed at t_s, interpolating the 10 Hz samples since the last one."""
+        dt = t_s - self.last_t
+        if dt < HISTORY_DT_S - 1e-6:
+            return
+        steps = 1 if not self.rows else int(round(dt / HISTORY_DT_S))
+        steps = max(1, min(steps, self.n))
+        prev = self.rows[-1] if self.rows else row
+        for k in range(1, steps + 1):
+            w = k / steps
+            self.rows.append(tuple(p + w * (r - p) if math.isfinite(p) and math.isfinite(r) else r
+                                   for p, r in zip(prev, row, strict=True)))
+        del self.rows[:-self.n]
+        self.last_t = t_s
+
+    def array(self) -> np.ndarray:
+        """The rows as [n, 3], the oldest repeated in front while fewer than ``n`` are known."""
+        h = np.array(self.rows, dtype=float).reshape(-1, 3)
+        if 0 < len(h) < self.n:
+            h = np.vstack([np.repeat(h[:1], self.n - len(h), axis=0), h])
+        return h
+
+
+class Forecaster:
+    """Lead history + predictor -> ``LeadForecast`` (None without a lead in radar range)."""
+
+    def __init__(self, predictor, n_hist: int, standing_mps: float, route_signals_m, v2i_range_m: float,
+                 oracle: bool = False):
+        self.pred = predictor
+        self.history = LeadHistory(n_hist)
+        self.standing_mps = standing_mps
+        self.signals_m = tuple(route_signals_m)
+        self.v2i_range_m = float(v2i_range_m)
+        self.oracle = oracle
+
+    def lead_signal_dist(self, obs) -> float:
+        """The lead's distance to its next signal stop line, as in the training data: from the
+        map, when within V2I range of the *lead*, else NO_SIGNAL_DIST_M [m]. (The ego's own V2I
+        list would miss a signal the lead is near but the ego is not.)"""
+        if obs.lead is None:
+            return NO_SIGNAL_DIST_M
+        xl = obs.position_m + obs.lead.gap_m
+        ahead = [x - xl for x in self.signals_m if x > xl]
+        return float(min(ahead)) if ahead and min(ahead) <= self.v2i_range_m else NO_SIGNAL_DIST_M
+
+    def observe(self, obs) -> None:
+        """Record the lead features of an observation."""
+        if obs.lead is None:
+            row = (math.nan, math.nan, NO_SIGNAL_DIST_M)
+        else:
+            row = (float(obs.lead.speed_mps), float(obs.lead.accel_mps2), self.lead_signal_dist(obs))
+        self.history.add(obs.time_s, row)
+
+    def forecast(self, obs) -> LeadForecast | None:
+        """The lead's forecast at this observation."""
+        if obs.lead is None:
+            return None
+        if self.oracle:
+            pred = self.pred.predict_at(obs.time_s)
+        else:
+            pred = np.asarray(self.pred.predict(self.history.array()), float)
+            if obs.lead.speed_mps < self.standing_mps:
+                # a standing lead: when it starts is not in its own history
+                pred = np.zeros_like(pred)
+        return LeadForecast(position_m=obs.position_m + obs.lead.gap_m, speed_mps=obs.lead.speed_mps,
+                            pred_speed_mps=pred, pred_dt_s=HISTORY_DT_S)

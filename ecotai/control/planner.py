@@ -1,0 +1,335 @@
+"""The planner: every cost and constraint of the short-term problem, solved by the kernels.
+
+Every control period the planner builds the short-term problem over the next
+N_H spatial stages of the long-term route grid — green windows of the signals
+in V2I range, stop signs not yet served, the gap constraint to the lead's
+predicted position, speed limits, J_LT at the horizon's end as the terminal
+cost — sweeps it with the kernels (:meth:`Planner.solve`, the one call site of
+``solve_shortterm``), rolls it out from the exact start state with the
+kernels' rollout and returns a :class:`~ecotai.control.plan.PlanResult`.
+
+When a standing lead or a closed line just ahead leaves no stage to drive, the
+result is a kinematic stop (``ecotai.control.stops``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ecotai.control.first_stage import FirstStage
+from ecotai.control.forecast import LeadForecast, SignalInfo
+from ecotai.control.plan import PlanMode, PlanResult, Trajectory
+from ecotai.control.planner_settings import PlannerSettings
+from ecotai.control.safety import GapParams
+from ecotai.control.stops import crept_to_closed_line, stop_point_m
+from ecotai.control.thresholds import Thresholds
+from ecotai.kernels.problems import ShortTermProblem
+from ecotai.kernels.rollout import rollout
+from ecotai.longterm import LongTermPlan
+from ecotai.problem import ProblemSettings, StageModel, StandstillModel, stage_cost
+
+
+@dataclass(frozen=True, eq=False)
+class BuiltProblem:
+    """A short-term problem and how its horizon maps onto the route and absolute time."""
+
+    problem: ShortTermProblem
+    stage_bsg_nm: np.ndarray
+    """[P, nv, no, nu] BSG crank torque of every control (the first stage's profile last) [N m]."""
+    k_global: np.ndarray
+    """Route-grid boundary of each horizon boundary (−1: the off-grid start) [-]."""
+    t_offset_s: float
+    """Time from now to horizon time 0 (the ego snapped onto the boundary ahead) [s]."""
+    t0_abs_s: float
+    """Absolute time of horizon time 0 [s]."""
+    i0: int
+    """Start velocity index [-]."""
+    soc0: float
+    """Start SoC, clipped into the grid [-]."""
+    blocked: bool
+    """A standing lead ends the horizon early (time discounted)."""
+    lead_time_s: np.ndarray | None = None
+    lead_position_m: np.ndarray | None = None
+
+
+class Planner:
+    """Builds and solves the short-term problem on the long-term route grid."""
+
+    def __init__(self, plan: LongTermPlan, model: StageModel, standstill: StandstillModel,
+                 settings: ProblemSettings, planner: PlannerSettings, gap: GapParams,
+                 thresholds: Thresholds | None = None):
+        self.lt = plan
+        self.settings = settings
+        self.mpc = planner
+        self.gap = gap
+        self.th = thresholds or Thresholds()
+        self.t_grid = np.arange(int(round(planner.horizon_time_s / planner.dt_grid_s)) + 1) * planner.dt_grid_s
+        fuel_w, dsoc_w = standstill(planner.dt_grid_s)
+        self.wait_cost = float(stage_cost(settings, fuel_w, planner.dt_grid_s))
+        self.wait_dsoc = dsoc_w
+        self.first = FirstStage(plan.grids, model, dataclasses.replace(
+            settings, accel_max_mps2=settings.accel_max_mps2 * planner.first_stage_slack,
+            decel_max_mps2=settings.decel_max_mps2 * planner.first_stage_slack))
+        wb = planner.blocked_time_weight
+        t = plan.tables
+        self._cost_blocked = np.where(np.isfinite(t.stage_cost),
+                                      stage_cost(settings, t.stage_fuel_g, t.stage_dt[..., None], time_weight=wb),
+                                      np.inf)
+        self._wait_blocked = float(stage_cost(settings, fuel_w, planner.dt_grid_s, time_weight=wb))
+
+    # ----------------------------------------------------------------- building
+    def _lead_arrays(self, lead: LeadForecast, now_s: float, t_off: float):
+        """Lead positions and speeds every ``pred_dt_s`` from now over the time grid, the
+        prediction's last speed held beyond it."""
+        span = t_off + self.t_grid[-1]
+        n = int(math.ceil(span / lead.pred_dt_s)) + 1
+        pred = np.clip(np.asarray(lead.pred_speed_mps, float), 0.0, None)
+        if pred.size == 0 or not np.all(np.isfinite(pred)):
+            pred = np.array([max(lead.speed_mps, 0.0)])
+        vs = np.empty(n)
+        vs[0] = max(lead.speed_mps, 0.0)
+        m = min(n - 1, pred.size)
+        vs[1:m + 1] = pred[:m]
+        vs[m + 1:] = pred[-1]
+        lp = lead.position_m + np.concatenate([[0.0], np.cumsum(0.5 * (vs[1:] + vs[:-1]) * lead.pred_dt_s)])
+        return span, vs, lp, now_s + lead.pred_dt_s * np.arange(n)
+
+    def build(self, now_s: float, x_m: float, v_mps: float, soc: float,
+              signals: list[SignalInfo], lead: LeadForecast | None,
+              served_stops: tuple[int, ...]) -> BuiltProblem | PlanMode:
+        """The short-term problem at (x, v, soc, now); ``PlanMode.END`` when the route end is
+        reached, ``PlanMode.KINEMATIC_STOP`` when a stopped (predicted) lead leaves no stage to
+        drive or the ego has crept past a closed signal's set-back boundary."""
+        lt, g, ms = self.lt, self.lt.grids, self.mpc
+        rg = lt.route_grid
+        pos = rg.boundary_position_m
+        Ng = len(pos) - 1
+        k1 = int(np.searchsorted(pos, x_m + 1e-6, side="left"))
+        if k1 > Ng:
+            return PlanMode.END
+        nv = len(g.v_grid)
+        standing = v_mps < self.th.ego_standing_mps
+        if crept_to_closed_line(x_m, now_s, signals, self.settings.stop_setback_m, ms.green_end_margin_s):
+            return PlanMode.KINEMATIC_STOP
+        # snap to the boundary ahead when it is too close for a first stage
+        if pos[k1] - x_m < ms.min_first_stage_m:
+            t_off = 0.0 if standing else (pos[k1] - x_m) / max(v_mps, 0.1)
+            if k1 == Ng:
+                return PlanMode.END
+            starts_at_boundary = True
+        else:
+            t_off, starts_at_boundary = 0.0, False
+        k_first = k1
+        v0 = 0.0 if standing else v_mps
+        i0 = int(np.clip(round(v0 / g.dv), 0, nv - 1))
+        kN = min(k_first + ms.horizon_stages - (0 if starts_at_boundary else 1), Ng)
+        kN_nominal = kN
+        lead_kw: dict = {"has_lead": False}
+        lt_abs = lp = None
+        if lead is not None:
+            span, vs, lp, lt_abs = self._lead_arrays(lead, now_s, t_off)
+            lead_kw = dict(has_lead=True, lead_t0_s=-t_off, lead_dt_s=lead.pred_dt_s,
+                           lead_position_m=lp, lead_speed_mps=vs, d0_m=self.gap.d0_m + ms.gap_margin_m,
+                           t_gap_s=self.gap.time_gap_s, a_max_mps2=self.gap.accel_mps2,
+                           b_max_mps2=self.gap.decel_mps2,
+                           gap_max_m=ms.radar_range_m if ms.keep_lead_in_range else math.inf)
+            # a predicted lead that stops blocks the route: the horizon ends where the
+            # ego can still arrive within the time grid (behind the lead's final position)
+            i_reach = max(0, int((span - ms.reach_slack_s) / lead.pred_dt_s))
+            reach = lp[min(i_reach, len(lp) - 1)] - self.gap.d0_m - ms.gap_margin_m - 0.5
+            kN = min(kN, int(np.searchsorted(pos, reach, side="right") - 1))
+        if kN in served_stops and kN > k_first:
+            kN -= 1  # J_LT at a stop line admits only v = 0; end the horizon before a served one
+        if kN < k_first + (1 if starts_at_boundary else 0):
+            return PlanMode.KINEMATIC_STOP
+        gk = np.arange(k_first, kN + 1)  # global boundaries in the horizon (after the first)
+        if starts_at_boundary:
+            bpos, glob = pos[gk], gk
+            first_len, first_grade = pos[k_first + 1] - pos[k_first], rg.stage_grade[k_first]
+            rest_prof = rg.stage_profile[k_first + 1:kN]
+        else:
+            bpos, glob = np.concatenate([[x_m], pos[gk]]), np.concatenate([[-1], gk])
+            first_len, first_grade = pos[k1] - x_m, rg.stage_grade[k1 - 1]
+            rest_prof = rg.stage_profile[k1:kN]
+        N = len(bpos) - 1
+        # a standing lead ahead ends the horizon early (see PlannerSettings.blocked_time_weight)
+        blocked = kN < kN_nominal and lead is not None and lead.speed_mps < self.th.lead_standing_mps
+        row = self.first.row(first_len, first_grade, v0)
+        cost_row = row.cost
+        if blocked:
+            dt_fin = np.where(np.isfinite(row.dt_s), row.dt_s, 0.0)[:, None]
+            cost_row = np.where(np.isfinite(cost_row), stage_cost(
+                self.settings, row.fuel_g, dt_fin, time_weight=ms.blocked_time_weight), np.inf)
+        t = lt.tables
+        c0, d0, dt0, b0 = self.first.as_profile(i0, cost_row, row)
+        stage_cost_all = np.concatenate([self._cost_blocked if blocked else t.stage_cost, c0])
+        profile = np.concatenate([[t.stage_cost.shape[0]], rest_prof]).astype(np.int32)
+        vmax_all = rg.v_max_index(g, served=served_stops)
+        vmax = np.array([vmax_all[k] if k >= 0 else nv - 1 for k in glob], dtype=np.int32)
+        vmax[0] = max(vmax[0], i0)
+        t0_abs = now_s + t_off
+        wst, wen = self._windows(signals, glob, bpos, N, t0_abs)
+        soc0 = float(np.clip(soc, g.soc_grid[0], g.soc_grid[-1]))
+        prob = ShortTermProblem(
+            v_grid=g.v_grid, soc_grid=g.soc_grid, t_grid=self.t_grid, offset_min=int(g.offset_min),
+            stage_cost=stage_cost_all, stage_dsoc=np.concatenate([t.stage_dsoc, d0]),
+            stage_dt=np.concatenate([t.stage_dt, dt0]), stage_profile=profile,
+            v_max_index=vmax, terminal_cost=lt.terminal_cost(int(glob[-1])),
+            boundary_position_m=bpos, window_start=wst, window_end=wen,
+            wait_cost=self._wait_blocked if blocked else self.wait_cost, wait_dsoc=self.wait_dsoc,
+            **lead_kw)
+        return BuiltProblem(problem=prob, stage_bsg_nm=np.concatenate([t.stage_bsg_nm, b0]),
+                            k_global=glob, t_offset_s=t_off, t0_abs_s=t0_abs, i0=i0, soc0=soc0,
+                            blocked=blocked, lead_time_s=lt_abs, lead_position_m=lp)
+
+    def _windows(self, signals: list[SignalInfo], glob: np.ndarray, bpos: np.ndarray, N: int,
+                 t0_abs: float) -> tuple[np.ndarray, np.ndarray]:
+        """Green windows [N+1, W] in horizon time at each signal's set-back boundary (±inf
+        elsewhere), less the crossing margins."""
+        ms, rg = self.mpc, self.lt.route_grid
+        wins: dict[int, list[tuple[float, float]]] = {}
+        for sig in signals:
+            kb = _boundary_of(rg, sig.position_m - self.settings.stop_setback_m)
+            if kb is None:
+                continue
+            loc = np.nonzero(glob == kb)[0]
+            if len(loc) == 0 and rg.boundary_position_m[kb] <= bpos[0] < sig.position_m:
+                loc = np.array([0])  # crept past the set-back boundary: the line is still ahead
+            if len(loc) == 0 or loc[0] >= N:
+                continue
+            ws = []
+            for a, b in sig.green_windows:
+                a_rel = a - t0_abs + ms.green_start_margin_s
+                b_rel = b - t0_abs - ms.green_end_margin_s
+                if a - t0_abs <= 0:
+                    a_rel = -math.inf  # green now: no start margin needed
+                if b_rel >= max(a_rel, 0.0) and b_rel >= 0:
+                    ws.append((a_rel, b_rel))
+            wins[int(loc[0])] = ws
+        W = max([1] + [max(1, len(w)) for w in wins.values()])
+        wst = np.full((N + 1, W), -1.0)
+        wen = np.full((N + 1, W), -1.0)
+        for k in range(N + 1):
+            if k in wins:
+                for n, (a, b) in enumerate(wins[k]):
+                    wst[k, n], wen[k, n] = a, b
+            else:
+                wst[k, 0], wen[k, 0] = -math.inf, math.inf
+        return wst, wen
+
+    # ----------------------------------------------------------------- solving
+    def solve(self, prob: ShortTermProblem):
+        """Backward sweep with the configured backend (the one call site of the kernels'
+        short-term solve): the kernels' ``ShortTermSolution``."""
+        if self.mpc.backend == "numpy":
+            from ecotai.kernels.reference import solve_shortterm as ref
+
+            return ref(prob, dtype=np.float64 if self.mpc.precision == "f64" else np.float32)
+        from ecotai.kernels import solve_shortterm
+        from ecotai.kernels.backend import init_backend
+
+        init_backend(self.mpc.backend, precision=self.mpc.precision)
+        return solve_shortterm(prob)
+
+    def _kinematic_stop(self, now_s: float, x_m: float, v_mps: float, soc: float,
+                        signals: list[SignalInfo], lead: LeadForecast | None, served_stops: tuple[int, ...],
+                        build_s: float) -> PlanResult:
+        """Stand still, or brake at a constant rate to stop ``d0 + gap_margin`` behind the
+        standing lead or before the closed line (the spatial grid cannot place a stop between
+        its boundaries). INFEASIBLE when that needs more than the first stage's comfort
+        deceleration (the supervisor brakes then)."""
+        ms, period = self.mpc, self.mpc.control_period_s
+        if v_mps < self.th.ego_standing_mps:
+            pos, tt, speed = np.array([x_m, x_m]), np.array([now_s, now_s + period]), np.zeros(2)
+        else:
+            rg = self.lt.route_grid
+            unserved = [float(rg.boundary_position_m[k]) for k in rg.stop_boundaries if k not in served_stops]
+            stop = stop_point_m(x_m, v_mps, now_s, lead, signals, unserved, self.gap.d0_m + ms.gap_margin_m,
+                                self.settings.stop_setback_m, self.th.crept_stop_m)
+            d = stop - x_m
+            decel = v_mps * v_mps / (2 * d) if d > 0 else math.inf
+            if not decel <= self.settings.decel_max_mps2 * ms.first_stage_slack:
+                return PlanResult(PlanMode.INFEASIBLE, build_ms=build_s * 1e3,
+                                  reason=f"a stop {d:.1f} m ahead needs {decel:.1f} m/s^2")
+            pos, tt = np.array([x_m, x_m + max(d, 0.0)]), np.array([now_s, now_s + 2 * d / v_mps])
+            speed = np.array([v_mps, 0.0])
+        traj = Trajectory(position_m=pos, time_s=tt, depart_s=tt + np.array([0.0, period]), speed_mps=speed,
+                          soc=np.array([soc, soc]), bsg_torque_nm=None)
+        return PlanResult(PlanMode.KINEMATIC_STOP, traj, build_ms=build_s * 1e3)
+
+    def _stands_behind(self, x_m: float, v_mps: float, lead: LeadForecast | None) -> bool:
+        """Within one stage (plus d0 + margin) of the lead while the ego or the measured lead
+        stands: if the DP then has no plan, the kinematic stop (stand one more period, or brake
+        at a constant rate to d0 + margin behind the lead's present position) is one — safe
+        whatever the lead does next. The grid snaps the ego onto a boundary ahead, which can
+        lie inside the safe gap to a lead that waits at a red but is forecast to move."""
+        if lead is None or (v_mps >= self.th.ego_standing_mps and lead.speed_mps >= self.th.lead_standing_mps):
+            return False
+        near = self.gap.d0_m + self.mpc.gap_margin_m + self.settings.dd_m + self.mpc.min_first_stage_m
+        return lead.position_m - x_m < near
+
+    def plan(self, now_s: float, x_m: float, v_mps: float, soc: float,
+             signals: list[SignalInfo], lead: LeadForecast | None,
+             served_stops: tuple[int, ...] = ()) -> PlanResult:
+        """Build, solve and roll out."""
+        t0 = time.perf_counter()
+        built = self.build(now_s, x_m, v_mps, soc, signals, lead, served_stops)
+        if built is PlanMode.END:
+            return PlanResult(PlanMode.END)
+        if built is PlanMode.KINEMATIC_STOP:
+            return self._kinematic_stop(now_s, x_m, v_mps, soc, signals, lead, served_stops,
+                                        time.perf_counter() - t0)
+        prob = built.problem
+        t1 = time.perf_counter()
+        sol = self.solve(prob)
+        t2 = time.perf_counter()
+        ro = rollout(prob, sol, float(prob.v_grid[built.i0]), built.soc0, 0.0)
+        if not ro.feasible[-1]:
+            if self._stands_behind(x_m, v_mps, lead):
+                return self._kinematic_stop(now_s, x_m, v_mps, soc, signals, lead, served_stops,
+                                            time.perf_counter() - t0)
+            return PlanResult(PlanMode.INFEASIBLE, solve_ms=(t2 - t1) * 1e3, build_ms=(t1 - t0) * 1e3,
+                              reason="no feasible plan")
+        return PlanResult(PlanMode.DP, self._trajectory(built, ro, now_s, x_m, v_mps, soc),
+                          solve_ms=(t2 - t1) * 1e3, build_ms=(t1 - t0) * 1e3, cost=float(ro.cost),
+                          waits=int(round(float(np.sum(ro.wait_s)) / self.mpc.dt_grid_s)),
+                          lead_time_s=built.lead_time_s, lead_position_m=built.lead_position_m,
+                          cost_to_go=self._cost_to_go(sol, built))
+
+    def _trajectory(self, built: BuiltProblem, ro, now_s: float, x_m: float, v_mps: float,
+                    soc: float) -> Trajectory:
+        """The rolled-out plan in route positions and absolute times; the BSG torque each
+        chosen control commands (the last entry repeats)."""
+        prob = built.problem
+        n = prob.n_stages
+        prof = np.asarray(prob.stage_profile)
+        tq = built.stage_bsg_nm[prof, ro.velocity_index[:n], ro.offset, ro.bsg_level]
+        tq = np.append(tq, tq[-1])
+        pos, speed, socs = prob.boundary_position_m, ro.speed_mps, ro.soc
+        tt = ro.time_s + built.t0_abs_s
+        td = ro.time_s + ro.wait_s + built.t0_abs_s
+        if built.t_offset_s > 0:  # the ego is still short of boundary 0
+            pos, tt, td = (np.concatenate([[a], b]) for a, b in ((x_m, pos), (now_s, tt), (now_s, td)))
+            speed, socs, tq = (np.concatenate([[a], b]) for a, b in ((v_mps, speed), (soc, socs), (tq[0], tq)))
+        return Trajectory(position_m=np.asarray(pos, float), time_s=tt, depart_s=td, speed_mps=speed,
+                          soc=socs, bsg_torque_nm=tq)
+
+    @staticmethod
+    def _cost_to_go(sol, built: BuiltProblem) -> np.ndarray:
+        J = np.asarray(sol.J)
+        s_idx = int(np.argmin(np.abs(built.problem.soc_grid - built.soc0)))
+        ctg = np.array(J[:, :, s_idx, 0], dtype=np.float32)
+        ctg[~np.isfinite(ctg)] = np.nan
+        return ctg
+
+
+def _boundary_of(rg, x_m: float) -> int | None:
+    """Global boundary index of an event position (exact insert), None if not on the grid."""
+    pos = rg.boundary_position_m
+    k = int(np.argmin(np.abs(pos - x_m)))
+    return k if abs(pos[k] - x_m) < 0.5 else None

@@ -1,0 +1,64 @@
+"""Settings of the short-term planner: horizon, time grid, first stage, crossing margins, gap.
+
+Why the defaults (a 2-core CPU shared with other work; the solve must sit well
+inside the 1 s control period; measurements in the README's controller section):
+
+- N_H = 24 stages of Δd ≈ 10 m: ~240 m ahead, more than a comfortable stop from
+  the top speed needs (20 m/s at 2 m/s² → 100 m) and most of the 300 m V2I
+  range, so a red seen over V2I is inside the horizon within a few seconds;
+  beyond it the long-term value J_LT carries the rest of the route.
+- t grid: 1 s steps. Time is interpolated linearly between grid points and a
+  node next to an infeasible one is infeasible, so each stage upstream of a
+  time limit (a green's end, the predicted lead) loses up to one grid step;
+  plans far in the horizon are conservative by up to ~1 s per stage (they are
+  re-solved every second).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ecotai.config import param
+
+
+@dataclass(frozen=True)
+class PlannerSettings:
+    """Short-term horizon, grids and margins."""
+
+    horizon_stages: int = param(24, "-", low=2, high=500)
+    """N_H: spatial stages of the short-term problem [-]."""
+    dt_grid_s: float = param(1.0, "s", low=0.05, high=5.0)
+    """Time-grid step, also the waiting step at v = 0 [s]."""
+    horizon_time_s: float = param(100.0, "s", low=5.0, high=600.0)
+    """Span of the time grid; arrival later is infeasible [s]. The grid must hold the longest
+    wait at a red plus the time to drive the horizon, or a red cannot be waited out."""
+    control_period_s: float = param(1.0, "s", low=0.1, high=10.0)
+    """Re-solve period [s]."""
+    min_first_stage_m: float = param(4.0, "m", low=0.5, high=20.0)
+    """A first stage shorter than this is merged into the next boundary: a very short stage
+    from an off-grid speed admits only tiny speed changes within the comfort bounds [m]."""
+    first_stage_slack: float = param(1.3, "-", low=1.0, high=3.0)
+    """Comfort bounds of the first stage are widened by this factor: the start speed is off
+    the grid and the nearest grid speeds may need slightly more than the bound [-]."""
+    green_start_margin_s: float = param(0.5, "s", low=0.0, high=10.0)
+    """Crossing no earlier than this after a green starts (the plant lags its target) [s]."""
+    green_end_margin_s: float = param(1.5, "s", low=0.0, high=10.0)
+    """Crossing no later than this before a green ends (tracking error, yellow is not green) [s]."""
+    radar_range_m: float = param(250.0, "m", low=10.0, high=1000.0)
+    """Radar range [m]; the gap's upper bound when ``keep_lead_in_range``."""
+    gap_margin_m: float = param(1.0, "m", low=0.0, high=20.0)
+    """Planned gaps keep this much more than the safe-gap rule (tracking margin over d0) [m]."""
+    blocked_time_weight: float = param(0.1, "-", low=0.0, high=1.0)
+    """When a standing lead ends the horizon early, the time part of the stage cost is scaled by
+    this: arriving sooner behind a standing car saves no trip time [-]."""
+    reach_slack_s: float = param(20.0, "s", low=0.0, high=300.0)
+    """A predicted lead that stops ends the horizon behind where it is this long before the
+    time grid's end, so the last boundary can be reached with time to spare (at the grid's
+    very end the ego would have to shadow the creeping lead exactly) [s]."""
+    keep_lead_in_range: bool = param(False)
+    """Bound the planned gap by the radar range (off: a plan may stop at a red while the
+    predicted lead drives on out of range)."""
+    backend: str = param("cpu", choices=("auto", "cpu", "cuda", "vulkan", "metal", "numpy"))
+    """Kernel backend ("numpy" = the NumPy reference sweep)."""
+    precision: str = param("f32", choices=("f32", "f64"))
+    """Kernel float precision."""

@@ -1,0 +1,161 @@
+"""The supervisor: named override rules over the tracker's command, each with its reason.
+
+Rules, in the order they are checked (the first that applies names the override):
+
+- ``safe_gap`` (emergency): the measured gap is below ``SafetyParams.hard_min_gap_m``;
+  the IDM fallback (``ecotai.control.safety.fallback_target``) commands, the planner is
+  not asked.
+- ``no_plan`` (emergency): the planner's result is INFEASIBLE; the IDM fallback commands.
+- ``stop_dwell``: standing at a stop sign — the least dwell, then while the observation
+  reports cross traffic with the right of way — the target is 0 and the ECM splits the torque.
+- ``stop_approach``: within ``stop_approach_m`` of an unserved stop sign the target is
+  capped by a comfortable stopping profile ending ``Thresholds.stop_sign_target_m``
+  before the line (also under an emergency: the fallback's own profile may be later).
+
+Only the emergencies may exceed the comfort bounds. Each override is returned
+with its rule and reason on the command; fallback steps are also kept as
+``OverrideEvent`` (one per entered fallback and per re-plan within it).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from ecotai.config import param
+from ecotai.control.safety import GapParams, SafetyParams, fallback_target
+from ecotai.control.thresholds import Thresholds
+
+SAFE_GAP = "safe_gap"
+NO_PLAN = "no_plan"
+STOP_DWELL = "stop_dwell"
+STOP_APPROACH = "stop_approach"
+#: Rules that may exceed the comfort bounds.
+EMERGENCIES = (SAFE_GAP, NO_PLAN)
+
+
+@dataclass(frozen=True)
+class SupervisorSettings:
+    """Stop-sign rules of the supervisor."""
+
+    stop_approach_m: float = param(10.0, "m", low=1.0, high=50.0)
+    """Within this distance of an unserved stop line the speed is capped by a stopping profile:
+    the DP stops at the stop boundary on the grid, the cap keeps the last metres from
+    overshooting it with the plant's tracking lag [m]."""
+    stop_dwell_s: float = param(1.0, "s", low=0.0, high=30.0)
+    """Least standing time at a stop sign; after it the ego waits while the observation reports
+    cross traffic at the junction (``Observation.stop_cross_traffic``; SUMO's drivers stand
+    ``jmStopSignWait`` = 1 s by default) [s]."""
+    stop_dwell_blind_s: float = param(5.0, "s", low=0.0, high=30.0)
+    """Standing time at a stop sign when cross traffic is not observed (None): without the
+    observation the ego must leave a cross car time to show up [s]."""
+
+
+@dataclass(frozen=True)
+class OverrideEvent:
+    """One override: when, where, which rule and why."""
+
+    time_s: float
+    position_m: float
+    rule: str
+    reason: str
+    target_speed_mps: float
+
+
+@dataclass(frozen=True)
+class Supervised:
+    """The command after the supervisor."""
+
+    target_speed_mps: float
+    bsg_torque_nm: float | None
+    rule: str | None = None
+    reason: str | None = None
+
+    @property
+    def emergency(self) -> bool:
+        return self.rule in EMERGENCIES
+
+
+class Supervisor:
+    """Stop-sign bookkeeping and the override rules of one trip (``decel_mps2``: the comfort
+    deceleration of the stop-sign approach profile [m/s^2]; ``stop_zone_m``, ``stop_speed_mps``:
+    the scenario's rule for a served stop)."""
+
+    def __init__(self, gap: GapParams, safety: SafetyParams, settings: SupervisorSettings,
+                 thresholds: Thresholds, stop_signs_m, stop_zone_m: float, stop_speed_mps: float,
+                 decel_mps2: float):
+        self.gap, self.safety, self.settings, self.th = gap, safety, settings, thresholds
+        self.decel_mps2 = decel_mps2
+        self.stop_signs_m = tuple(stop_signs_m)
+        self.stop_zone_m = stop_zone_m
+        self.stop_speed_mps = stop_speed_mps
+        self.served: set[float] = set()
+        self.hold_until = -math.inf
+        self.stop_x = -math.inf
+        self.events: list[OverrideEvent] = []
+        self.in_fallback = False
+
+    # ------------------------------------------------------------- stop signs
+    def pending_stop(self, x_m: float) -> float | None:
+        """The next stop line ahead not yet served (from the route: the observation reports the
+        one after as soon as the ego has stopped, before the ego has crossed it)."""
+        ahead = [x for x in self.stop_signs_m
+                 if x > x_m - 0.5 and not any(abs(x - s) < 0.5 for s in self.served)]
+        return min(ahead) if ahead else None
+
+    def update_stops(self, obs) -> bool:
+        """Serve a stop sign the ego stands at (starting its dwell) and those behind it;
+        True when one was served just now (the planner re-plans without it)."""
+        pend = self.pending_stop(obs.position_m)
+        served_now = False
+        if (pend is not None and obs.speed_mps <= self.stop_speed_mps
+                and 0 <= pend - obs.position_m <= self.stop_zone_m):
+            self.served.add(pend)
+            served_now = True
+            blind = obs.stop_cross_traffic is None
+            self.hold_until = obs.time_s + (self.settings.stop_dwell_blind_s if blind else self.settings.stop_dwell_s)
+            self.stop_x = obs.position_m
+        for s in self.stop_signs_m:  # stop signs already behind the ego are served by definition
+            if s < obs.position_m - 1.0:
+                self.served.add(s)
+        return served_now
+
+    # ------------------------------------------------------------------ rules
+    def gap_breach(self, obs) -> str | None:
+        """The ``safe_gap`` rule's reason when the measured gap is below the hard minimum."""
+        if obs.lead is not None and obs.lead.gap_m < self.safety.hard_min_gap_m:
+            return f"gap {obs.lead.gap_m:.1f} m below the hard minimum {self.safety.hard_min_gap_m:g} m"
+        return None
+
+    def supervise(self, obs, target: float, bsg: float | None, hold_s: float,
+                  emergency: tuple[str, str] | None, replanned: bool) -> Supervised:
+        """Apply the rules to the tracker's (target, bsg); ``emergency`` = (rule, reason) of a
+        safe-gap breach or an infeasible plan, ``hold_s`` the call period [s]."""
+        pend = self.pending_stop(obs.position_m)
+        rule = reason = None
+        if emergency is not None:
+            rule, reason = emergency
+            target = fallback_target(obs, self.gap, self.safety, self.th.line_gap_m, hold_s, pend)
+            bsg = None
+            if not self.in_fallback or replanned:
+                self.events.append(OverrideEvent(obs.time_s, obs.position_m, rule, reason, target))
+            self.in_fallback = True
+        else:
+            self.in_fallback = False
+        if pend is not None:
+            # stopping profile to the stop sign, as the speed wanted one call period ahead
+            d = pend - obs.position_m - self.th.stop_sign_target_m
+            if d < self.settings.stop_approach_m:
+                b = self.decel_mps2
+                cap = max(0.0, math.sqrt(2 * b * max(d, 0.0)) - b * hold_s)
+                if cap < target:
+                    target = cap
+                    if rule is None:
+                        rule, reason = STOP_APPROACH, f"stop sign at {pend:.1f} m, {d:.1f} m to the stop point"
+        if (obs.stop_cross_traffic and obs.position_m < self.stop_x + 0.5
+                and obs.time_s >= self.hold_until - 1e-9):
+            self.hold_until = obs.time_s + hold_s  # still standing at the line: yield to cross traffic
+        if obs.time_s < self.hold_until - 1e-9 and emergency is None:
+            why = "cross traffic has the right of way" if obs.stop_cross_traffic else "dwell"
+            target, bsg, rule, reason = 0.0, None, STOP_DWELL, f"stop sign at {self.stop_x:.1f} m: {why}"
+        return Supervised(float(target), bsg, rule, reason)

@@ -1,0 +1,107 @@
+"""The tracker: a plan -> one smooth target speed and BSG torque, in one written order.
+
+Order of one call (``track`` then, after the supervisor, ``limit``):
+
+1. target = the plan's mean speed over ``target_window_s`` centred ``lookahead_s``
+   ahead (at least one call period ahead);
+2. bumpless re-plan: a new plan's target step against the old target (extrapolated
+   by its rate) is faded out linearly over ``replan_blend_s``;
+3. BSG torque = the plan's torque for the stage being driven (None: the ECM splits,
+   when ``command_bsg`` is off, the plan stands, or the ego and target stand);
+4. (supervisor) overrides;
+5. rate limit: the target moves at most the comfort acceleration (× the first stage's
+   slack) up and twice the comfort deceleration down per second from the previous
+   target — skipped under an emergency override;
+6. clipped at 0; its rate is kept for the next re-plan's step 2.
+
+At the route's end (``PlanMode.END``) the target holds the speed within the limit.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ecotai.config import param
+from ecotai.control.plan import PlanResult
+
+
+@dataclass(frozen=True)
+class TrackerSettings:
+    """How a plan becomes the driver's target."""
+
+    lookahead_s: float = param(0.5, "s", low=0.0, high=5.0)
+    """The target is taken this far ahead in the plan (the centre of ``target_window_s``), at
+    least one call period: the plant's PI driver lags its target [s]."""
+    target_window_s: float = param(4.0, "s", low=0.0, high=10.0)
+    """The target is the plan's mean speed over a window this long centred ``lookahead_s``
+    ahead (0 = the plan's speed there). The grid's smallest speed step makes a plan
+    decelerate in steps — a fuelled cruise stage, a braking stage beyond the regen, a cruise
+    stage; the window's mean is the gentle deceleration the steps approximate [s]."""
+    replan_blend_s: float = param(1.0, "s", low=0.0, high=10.0)
+    """Bumpless re-plan: a new plan's target differs from the one the old plan would have given;
+    that step is faded out linearly over this time instead of being commanded at once (0 =
+    off): a stepped target makes the PI driver brake hard for one step, beyond the regen [s]."""
+    command_bsg: bool = param(True)
+    """Send the plan's BSG torque to the plant (False: the baseline ECM splits the torque) [-]."""
+
+
+class Tracker:
+    """Per-trip tracker state: the last target, its rate and the re-plan fade."""
+
+    def __init__(self, settings: TrackerSettings, accel_max_mps2: float, decel_max_mps2: float,
+                 first_stage_slack: float, standing_mps: float):
+        self.s = settings
+        self.accel_max_mps2 = accel_max_mps2
+        self.decel_max_mps2 = decel_max_mps2
+        self.slack = first_stage_slack
+        self.standing_mps = standing_mps
+        self.last_target: float | None = None
+        self.last_rate = 0.0
+        self.blend_offset = 0.0
+        self.blend_t = -float("inf")
+
+    def track(self, result: PlanResult | None, obs, hold_s: float, replanned: bool
+              ) -> tuple[float, float | None]:
+        """Steps 1–3: (target speed [m/s], BSG torque [N m] or None)."""
+        s = self.s
+        if result is None or not result.drivable:  # END (INFEASIBLE: the supervisor commands)
+            return min(obs.speed_mps, obs.speed_limit_mps), None
+        plan = result.trajectory
+        tc = obs.time_s + max(s.lookahead_s, hold_s)
+        w = 0.5 * s.target_window_s
+        target = plan.mean_speed(tc - w, tc + w) if w > 0 else plan.speed_at(tc)
+        target = self._bumpless(obs.time_s, target, replanned, hold_s)
+        bsg = plan.bsg_at(obs.time_s) if s.command_bsg else None
+        if target < self.standing_mps and obs.speed_mps < self.standing_mps:
+            bsg = None  # standing: leave start-stop to the ECM
+        return target, bsg
+
+    def limit(self, target: float, obs, hold_s: float, emergency: bool) -> float:
+        """Steps 5–6: the rate-limited, non-negative target [m/s]."""
+        if not emergency:
+            prev = self.last_target if self.last_target is not None else obs.speed_mps
+            up = self.accel_max_mps2 * self.slack * hold_s
+            down = self.decel_max_mps2 * 2.0 * hold_s
+            target = min(max(target, prev - down), max(prev, obs.speed_mps) + up)
+        target = float(max(target, 0.0))
+        if self.last_target is not None:
+            self.last_rate = (target - self.last_target) / hold_s
+        self.last_target = target
+        return target
+
+    def _bumpless(self, t: float, target: float, replanned: bool, hold_s: float) -> float:
+        """The plan's target plus a fading offset that keeps the target continuous across a
+        re-plan: at a re-plan the offset is the old target extrapolated by its rate minus the
+        new plan's target; it decays linearly to 0 over ``replan_blend_s``, in equal steps from
+        the re-plan's own call [m/s]."""
+        tau = self.s.replan_blend_s
+        if tau <= 0 or self.last_target is None:
+            return target
+        if replanned:
+            self.blend_offset = self.last_target + self.last_rate * hold_s - target
+            self.blend_t = t - hold_s  # this call already takes the first of the fade's steps
+        w = 1.0 - (t - self.blend_t) / tau
+        if w <= 0:
+            self.blend_offset = 0.0
+            return target
+        return target + self.blend_offset * w
