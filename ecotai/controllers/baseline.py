@@ -1,8 +1,9 @@
 """Baseline ego: a human-like SUMO driver (the lead's model family) with the baseline ECM.
 
-SUMO moves the ego with the scenario's lead-driver model (car following,
-stopping at red lights and stop signs) plus its own desired-speed fluctuation
-(a separate noise stream). The forward plant follows SUMO's speed with the
+SUMO moves the ego with the scenario's human-driver model
+(``Scenario.human_driver_model()``: ``[human_driver]``, else the lead's model;
+car following, stopping at red lights and stop signs) plus its own
+desired-speed fluctuation (a separate noise stream). The forward plant follows SUMO's speed with the
 baseline ECM (``ecotai.vehicle.BaselineEcm``) to give fuel and SoC.
 """
 
@@ -24,7 +25,7 @@ class BaselineController:
 
     def reset(self, scenario, departure_index: int) -> None:
         """Take the scenario's human driver model."""
-        self.sumo_driver = SumoDriver(driver=scenario.lead.driver, speed_noise=self.speed_noise)
+        self.sumo_driver = SumoDriver(driver=scenario.human_driver_model(), speed_noise=self.speed_noise)
 
     def command(self, obs: Observation) -> Command:
         """SUMO drives: report the current speed as the target."""

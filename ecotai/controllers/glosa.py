@@ -27,7 +27,7 @@ class GlosaController:
     def reset(self, scenario, departure_index: int) -> None:
         """GLOSA's range defaults to the scenario's V2I range."""
         self.sumo_driver = SumoDriver(
-            driver=scenario.lead.driver, speed_noise=False, glosa=True,
+            driver=scenario.human_driver_model(), speed_noise=False, glosa=True,
             glosa_range_m=scenario.v2i_range_m if self.range_m is None else float(self.range_m),
             glosa_min_speed_mps=self.min_speed_mps, glosa_max_speed_factor=self.max_speed_factor)
 
