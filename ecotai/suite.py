@@ -142,6 +142,13 @@ def _overrides_text(ov: dict | None) -> str:
     return ",".join(f"{k}:{v}" for k, v in sorted(ov.items()))
 
 
+def _status_text(status: str) -> str:
+    """A trip's status for the table: an error without the scenario file's path."""
+    if status.startswith("error: ") and ".toml: " in status:
+        return "error: " + status.split(".toml: ", 1)[1]
+    return status
+
+
 def suite_table_text(avgs: list[dict]) -> str:
     """The suite table, one line per (scenario, controller): fixed-width text."""
     head = ("scenario", "controller", "fuel [g]", "SoC-corr [g]", "time [s]", "fuel [%]", "corr [%]", "time [%]",
@@ -156,13 +163,13 @@ def suite_table_text(avgs: list[dict]) -> str:
 
     lines = [line(head)]
     for a in avgs:
-        tail = a["status"] if a["status"] != "ok" else _overrides_text(a.get("overrides"))
+        tail = _status_text(a["status"]) if a["status"] != "ok" else _overrides_text(a.get("overrides"))
         vals = (a["scenario"], C.label(a["controller"], a["predictor"]), f(a["fuel_g"]),
                 f(a["fuel_soc_corrected_g"]), f(a["travel_time_s"]), f(a.get("fuel_saving_pct")),
                 f(a.get("corrected_saving_pct")), f(a.get("time_change_pct")), f(a["collisions"]),
                 f(a["red_light_violations"]), f(a["stop_sign_violations"]), f(a["min_gap_m"], 2),
                 f(a["max_decel_mps2"]), f(a["max_accel_mps2"]), f(a["comfort_exceed_s"]), f(a["creep_time_s"]),
-                f(a["fallbacks"]), f(a["mpc_solve_ms_median"]), tail[:70])
+                f(a["fallbacks"]), f(a["mpc_solve_ms_median"]), tail[:100])
         lines.append(line(vals))
     return "\n".join(lines)
 

@@ -94,3 +94,64 @@ def test_show_suite_scenario_json():
     assert r.exit_code == 0, r.output
     d = json.loads(r.output)
     assert d["name"] == "aggressive_lead" and d["human_driver"]["accel_mps2"] == pytest.approx(1.6)
+
+
+def _row(scen, c, p, d, fuel, tt, **kw):
+    r = {"scenario": scen, "controller": c, "predictor": p, "departure": d, "fuel_g": fuel, "travel_time_s": tt,
+         "fuel_soc_corrected_g": fuel, "collisions": 0, "red_light_violations": 0, "stop_sign_violations": 0,
+         "fallbacks": 0, "min_gap_m": 7.0, "max_decel_mps2": 1.5, "max_accel_mps2": 1.2, "comfort_exceed_s": 0.0,
+         "creep_time_s": 0.0, "overrides": {}, "status": "arrived"}
+    r.update(kw)
+    return r
+
+
+def test_suite_rows_compare_each_scenario_with_its_own_baseline():
+    from ecotai import suite as S
+
+    rows = [_row("a", "baseline", None, 0, 100.0, 200.0), _row("a", "baseline", None, 1, 120.0, 220.0),
+            _row("a", "eco", "gru", 0, 90.0, 210.0, creep_time_s=1.5, overrides={"stop_approach": 2},
+                 max_decel_mps2=2.6),
+            _row("a", "eco", "gru", 1, 96.0, 220.0, creep_time_s=0.5, overrides={"stop_approach": 1, "safe_gap": 1},
+                 comfort_exceed_s=0.7, min_gap_m=6.4),
+            _row("b", "baseline", None, 0, 50.0, 100.0),
+            {"scenario": "b", "controller": "eco", "predictor": "gru", "departure": 0,
+             "status": "error: /x/suite/b.toml: signals[0] is closed for 127 s per cycle"}]
+    tab = {(a["scenario"], a["controller"]): a for a in S.suite_rows(rows)}
+    eco = tab[("a", "eco")]
+    assert eco["fuel_g"] == pytest.approx(93.0) and eco["fuel_saving_pct"] == pytest.approx(100 * 17 / 110)
+    assert eco["time_change_pct"] == pytest.approx(100 * 5 / 210)
+    assert eco["creep_time_s"] == pytest.approx(2.0) and eco["comfort_exceed_s"] == pytest.approx(0.7)
+    assert eco["overrides"] == {"stop_approach": 3, "safe_gap": 1}
+    assert eco["max_decel_mps2"] == pytest.approx(2.6) and eco["min_gap_m"] == pytest.approx(6.4)
+    assert eco["status"] == "ok" and tab[("a", "baseline")]["fuel_saving_pct"] == 0.0
+    refused = tab[("b", "eco")]
+    assert refused["runs"] == 0 and refused["fuel_saving_pct"] is None and refused["status"].startswith("error")
+    text = S.suite_table_text(list(tab.values()))
+    assert "safe_gap:1,stop_approach:3" in text and "error: signals[0] is closed" in text and "/x/" not in text
+
+
+def test_suite_filter_globs_and_names():
+    from ecotai import suite as S
+    from ecotai.errors import EcotaiError
+
+    assert S.select_suite("long_cycle_*") == ["suite/long_cycle_150", "suite/long_cycle_180"]
+    assert S.select_suite("no_lead, suite/short_greens") == ["suite/no_lead", "suite/short_greens"]
+    assert S.select_suite(None) == suite_scenarios()
+    with pytest.raises(EcotaiError, match="suite/no_lead"):
+        S.select_suite("warp*")
+    r = CliRunner().invoke(cli, ["compare", "--suite-filter", "no_lead"])
+    assert r.exit_code == 2 and "--suite" in r.output
+
+
+@pytest.mark.sumo
+def test_compare_suite_cli_json_and_csv(tmp_path):
+    csv = tmp_path / "s.csv"
+    r = CliRunner().invoke(cli, ["compare", "--suite", "--suite-filter", "stop_signs_only,no_lead",
+                                 "--controllers", "baseline", "--jobs", "1", "--csv", str(csv), "--json"])
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.stdout)
+    assert [a["scenario"] for a in d["averages"]] == ["stop_signs_only", "no_lead"]  # in the order asked
+    for a in d["averages"]:
+        assert a["status"] == "ok" and a["fuel_g"] > 0 and a["fuel_saving_pct"] == 0.0
+        assert a["max_decel_mps2"] > 0 and a["creep_time_s"] is not None and a["overrides"] == {}
+    assert csv.read_text().splitlines()[0].startswith("scenario,controller,predictor,runs,fuel_g")
