@@ -238,3 +238,25 @@ def test_a_window_mean_turns_a_staircase_into_a_gentle_deceleration():
     assert mean_rate.min() > 0.6 * step_rate.min()
     assert mean_rate.max() < 1e-9
     assert np.median(mean_rate) == pytest.approx(average, rel=0.35)
+
+
+def test_the_time_grid_holds_a_long_red(mpc):
+    """A 150 s cycle with 25 s of green (closed 125 s), red for the next 60 s: the grid is sized
+    from the SPaT (longest closed phase + margins + the horizon's drive time + slack), beyond the
+    least span of 60 s that could not hold the wait; without signals the least span is used.
+    (The 600 m fixture route cannot recharge a much longer standstill's auxiliary drain.)"""
+    now, x0 = 100.0, 200.0
+    sig = SignalInfo(300.0, ((now + 60.0, now + 85.0), (now + 210.0, now + 235.0)))
+    built = mpc.build(now, x0, 10.0, 0.55, [sig], None, ())
+    length = built.problem.boundary_position_m[-1] - x0
+    need = 125.0 + MS.green_start_margin_s + MS.green_end_margin_s + mpc.drive_time_s(length, 14.0) + MS.time_slack_s
+    assert built.problem.t_grid[-1] == pytest.approx(min(np.ceil(need), MS.max_horizon_time_s))
+    assert built.problem.t_grid[-1] > 150.0
+    plan = _dp(mpc.plan(now, x0, 10.0, 0.55, [sig], None))
+    t_cross, _ = _crossing_time(plan, 300.0 - PS.stop_setback_m)
+    assert now + 60.0 + MS.green_start_margin_s - 1e-6 <= t_cross <= now + 85.0 - MS.green_end_margin_s + 1e-6
+    assert plan.time_s[-1] - now > MS.horizon_time_s  # the plan ends beyond the least span
+    assert mpc.build(now, x0, 10.0, 0.55, [], None, ()).problem.t_grid[-1] == MS.horizon_time_s
+    # capped: a closed phase beyond the longest grid (check_scenario refuses such a signal)
+    far = SignalInfo(300.0, ((now + 400.0, now + 430.0),))
+    assert mpc.build(now, x0, 10.0, 0.55, [far], None, ()).problem.t_grid[-1] == MS.max_horizon_time_s

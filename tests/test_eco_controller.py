@@ -96,9 +96,14 @@ def test_infeasible_scenarios_are_rejected_before_simulating():
     with pytest.raises(EcotaiError, match="speed_limit"):
         check_scenario(dataclasses.replace(sc, segments=(Segment(0.0, 350.0, 0.0, 0.0),
                                                           Segment(350.0, 700.0, 15.0, 0.0))), FAST)
-    long_red = dataclasses.replace(sc, signals=(dataclasses.replace(sc.signals[0], cycle_s=120.0),))
-    with pytest.raises(EcotaiError, match="closed"):
+    long_red = dataclasses.replace(sc, signals=(dataclasses.replace(sc.signals[0], cycle_s=400.0,
+                                                                    red_s=369.0),))
+    with pytest.raises(EcotaiError, match=r"signals\[0\] is closed for 372 s.*max_horizon_time_s"):
         check_scenario(long_red, FAST)
+    # a major crossing: 150 s and 180 s cycles with 25 s of green are served
+    for cycle in (150.0, 180.0):
+        check_scenario(dataclasses.replace(sc, signals=(dataclasses.replace(
+            sc.signals[0], cycle_s=cycle, green_s=25.0, red_s=cycle - 28.0),)), FAST)
     short_green = dataclasses.replace(sc, signals=(dataclasses.replace(sc.signals[0], green_s=1.5,
                                                                        red_s=55.5),))
     with pytest.raises(EcotaiError, match="never"):
@@ -119,6 +124,8 @@ def test_stop_sign_dwell_depends_on_the_cross_traffic_observation(vehicle, cross
     dwell = FAST.supervisor.stop_dwell_blind_s if blind else FAST.supervisor.stop_dwell_s
     targets = [(t, c.command(_at_stop(t, cross)).target_speed_mps) for t in np.arange(100.0, 107.0, 0.1)]
     held = [t for t, v in targets if v == 0.0]
+    cmd = c.command(_at_stop(107.0, True))  # cross traffic arrives: the rule names why
+    assert cmd.override == "stop_dwell" and "cross traffic" in cmd.override_reason and not cmd.fallback
     assert held[0] == pytest.approx(100.0) and held[-1] == pytest.approx(100.0 + dwell - 0.1, abs=1e-6)
     assert all(v > 0.0 for t, v in targets if t > 100.0 + dwell + 1e-6)
 
@@ -150,12 +157,52 @@ def test_a_standing_lead_is_forecast_standing(vehicle):
                            lead=LeadObs(gap_m=30.0, speed_mps=v_lead, accel_mps2=0.0, position_m=130.0),
                            signals=(), next_stop_sign_m=640.0, speed_limit_mps=13.4, grade=0.0)
 
-    assert np.all(c.forecaster.forecast(obs(0.2)).pred_speed_mps == 0.0)
-    assert np.all(c.forecaster.forecast(obs(3.0)).pred_speed_mps == 1.0)
-    off = EcoController(predictor="gru", settings=dataclasses.replace(FAST, thresholds=Thresholds(forecast_standing_lead_mps=0.0)),
-                        vehicle=vehicle, predictor_obj=_Creeping())
+    def filled(ctrl, v_lead):
+        for t in np.arange(0.0, 5.05, 0.1):  # Th = 5 s of history: the predictor is asked
+            ctrl.observe(dataclasses.replace(obs(v_lead), time_s=float(t)))
+        return ctrl.forecaster.forecast(obs(v_lead))
+
+    assert np.all(filled(c, 0.2).pred_speed_mps == 0.0)
+    assert np.all(filled(c, 3.0).pred_speed_mps == 1.0)
+    off = EcoController(predictor="gru", settings=dataclasses.replace(
+        FAST, thresholds=Thresholds(forecast_standing_lead_mps=0.0)), vehicle=vehicle, predictor_obj=_Creeping())
     off.reset(mini(), 0)
-    assert np.all(off.forecaster.forecast(obs(0.2)).pred_speed_mps == 1.0)
+    assert np.all(filled(off, 0.2).pred_speed_mps == 1.0)
+
+
+def test_a_gap_in_the_radar_track_starts_a_new_history(vehicle, caplog):
+    """The lead leaves radar range and comes back: constant velocity until Th of the new track
+    is known, then the predictor on complete histories only — no 'missing samples' warning."""
+    seen = []
+
+    class _Spy:
+        def predict(self, history):
+            seen.append(np.asarray(history).copy())
+            return np.ones(100)
+
+    c = EcoController(predictor="gru", settings=FAST, vehicle=vehicle, predictor_obj=_Spy())
+    c.reset(mini(), 0)
+
+    def obs(t, lead=True):
+        ld = LeadObs(gap_m=30.0, speed_mps=6.0, accel_mps2=0.0, position_m=130.0) if lead else None
+        return Observation(time_s=t, position_m=100.0, speed_mps=5.0, accel_mps2=0.0, soc=0.55, lead=ld,
+                           signals=(), next_stop_sign_m=640.0, speed_limit_mps=13.4, grade=0.0)
+
+    for t in np.arange(0.0, 6.0, 0.1):
+        c.observe(obs(float(t)))
+    assert np.all(c.forecaster.forecast(obs(6.0)).pred_speed_mps == 1.0) and len(seen) == 1
+    c.observe(obs(6.1, lead=False))  # out of radar range
+    assert c.forecaster.forecast(obs(6.1, lead=False)) is None
+    for t in np.arange(6.2, 8.0, 0.1):
+        c.observe(obs(float(t)))
+    fc = c.forecaster.forecast(obs(8.0))
+    assert np.all(fc.pred_speed_mps == 6.0) and fc.pred_speed_mps.size == round(FAST.tp_s / 0.1)
+    assert len(seen) == 1  # the predictor was not given the short track
+    for t in np.arange(8.0, 11.5, 0.1):
+        c.observe(obs(float(t)))
+    assert np.all(c.forecaster.forecast(obs(11.5)).pred_speed_mps == 1.0)
+    assert len(seen) == 2 and seen[-1].shape == (50, 3) and np.isfinite(seen[-1]).all()
+    assert "missing" not in caplog.text
 
 
 def test_lead_signal_distance_is_from_the_map_within_the_leads_v2i_range(vehicle):

@@ -3,9 +3,12 @@
 The history {speed, acceleration, distance to the lead's next signal (500 m
 when none is known within V2I range)} is kept at 10 Hz; samples missed between
 sparser observations (a 1 s control period) are filled by linear interpolation
-between the two observations. The forecast is the lead's present position and
-speed plus the predicted speed every ``pred_dt_s``; a standing lead is forecast
-to stand (``Thresholds.forecast_standing_lead_mps``). The oracle's true future
+between the two observations. A gap in the radar track (no lead observed)
+starts a new history: until it holds Th of samples the forecast is constant
+velocity (the predictor is only given complete histories). The forecast is the
+lead's present position and speed plus the predicted speed every
+``pred_dt_s``; a standing lead is forecast to stand
+(``Thresholds.forecast_standing_lead_mps``). The oracle's true future
 is injected by whoever simulates the trip (``set_truth``): this module never
 runs a simulation.
 """
@@ -66,21 +69,29 @@ class LeadHistory:
         del self.rows[:-self.n]
         self.last_t = t_s
 
+    def clear(self) -> None:
+        """Forget every row (the lead left radar range: its next track is a new history)."""
+        self.rows = []
+        self.last_t = -math.inf
+
+    @property
+    def full(self) -> bool:
+        """Holds ``n`` rows: a complete predictor input."""
+        return len(self.rows) >= self.n
+
     def array(self) -> np.ndarray:
-        """The rows as [n, 3], the oldest repeated in front while fewer than ``n`` are known."""
-        h = np.array(self.rows, dtype=float).reshape(-1, 3)
-        if 0 < len(h) < self.n:
-            h = np.vstack([np.repeat(h[:1], self.n - len(h), axis=0), h])
-        return h
+        """The rows as [k, 3], oldest first."""
+        return np.array(self.rows, dtype=float).reshape(-1, 3)
 
 
 class Forecaster:
     """Lead history + predictor -> ``LeadForecast`` (None without a lead in radar range)."""
 
-    def __init__(self, predictor, n_hist: int, standing_mps: float, route_signals_m, v2i_range_m: float,
-                 oracle: bool = False):
+    def __init__(self, predictor, n_hist: int, n_pred: int, standing_mps: float, route_signals_m,
+                 v2i_range_m: float, oracle: bool = False):
         self.pred = predictor
         self.history = LeadHistory(n_hist)
+        self.n_pred = int(n_pred)
         self.standing_mps = standing_mps
         self.signals_m = tuple(route_signals_m)
         self.v2i_range_m = float(v2i_range_m)
@@ -97,11 +108,11 @@ class Forecaster:
         return float(min(ahead)) if ahead and min(ahead) <= self.v2i_range_m else NO_SIGNAL_DIST_M
 
     def observe(self, obs) -> None:
-        """Record the lead features of an observation."""
+        """Record the lead features of an observation (no lead: the history starts anew)."""
         if obs.lead is None:
-            row = (math.nan, math.nan, NO_SIGNAL_DIST_M)
-        else:
-            row = (float(obs.lead.speed_mps), float(obs.lead.accel_mps2), self.lead_signal_dist(obs))
+            self.history.clear()
+            return
+        row = (float(obs.lead.speed_mps), float(obs.lead.accel_mps2), self.lead_signal_dist(obs))
         self.history.add(obs.time_s, row)
 
     def forecast(self, obs) -> LeadForecast | None:
@@ -111,7 +122,10 @@ class Forecaster:
         if self.oracle:
             pred = self.pred.predict_at(obs.time_s)
         else:
-            pred = np.asarray(self.pred.predict(self.history.array()), float)
+            if self.history.full:
+                pred = np.asarray(self.pred.predict(self.history.array()), float)
+            else:  # a new track, shorter than Th: constant velocity
+                pred = np.full(self.n_pred, max(float(obs.lead.speed_mps), 0.0))
             if obs.lead.speed_mps < self.standing_mps:
                 # a standing lead: when it starts is not in its own history
                 pred = np.zeros_like(pred)

@@ -68,7 +68,7 @@ class Planner:
         self.mpc = planner
         self.gap = gap
         self.th = thresholds or Thresholds()
-        self.t_grid = np.arange(int(round(planner.horizon_time_s / planner.dt_grid_s)) + 1) * planner.dt_grid_s
+        self._t_grids: dict[int, np.ndarray] = {}
         fuel_w, dsoc_w = standstill(planner.dt_grid_s)
         self.wait_cost = float(stage_cost(settings, fuel_w, planner.dt_grid_s))
         self.wait_dsoc = dsoc_w
@@ -83,10 +83,41 @@ class Planner:
         self._wait_blocked = float(stage_cost(settings, fuel_w, planner.dt_grid_s, time_weight=wb))
 
     # ----------------------------------------------------------------- building
-    def _lead_arrays(self, lead: LeadForecast, now_s: float, t_off: float):
+    def drive_time_s(self, length_m: float, v_limit_mps: float) -> float:
+        """Time to drive ``length_m`` at ``v_limit_mps`` from standstill to standstill at the
+        comfort bounds (an upper bound for a horizon's plan without waits) [s]."""
+        ps, v = self.settings, max(v_limit_mps, self.lt.grids.dv)
+        return length_m / v + v / (2 * ps.accel_max_mps2) + v / (2 * ps.decel_max_mps2)
+
+    def time_span_s(self, signals: list[SignalInfo], now_s: float, length_m: float,
+                    v_limit_mps: float) -> float:
+        """Span of the time grid for this solve: the longest closed phase of the signals in range
+        (a gap between green windows, or the red until the first one) with the crossing margins,
+        plus the time to drive the horizon and ``time_slack_s``; within [``horizon_time_s``,
+        ``max_horizon_time_s``], a whole number of grid steps [s]."""
+        ms = self.mpc
+        closed = 0.0
+        for sig in signals:
+            prev_end = now_s
+            for a, b in sorted(sig.green_windows):
+                closed = max(closed, a - max(prev_end, now_s))
+                prev_end = b
+        need = (closed + ms.green_start_margin_s + ms.green_end_margin_s
+                + self.drive_time_s(length_m, v_limit_mps) + ms.time_slack_s)
+        span = min(max(need, ms.horizon_time_s), ms.max_horizon_time_s)
+        return math.ceil(span / ms.dt_grid_s - 1e-9) * ms.dt_grid_s
+
+    def t_grid(self, span_s: float) -> np.ndarray:
+        """The time grid 0, dt, ..., span_s [s] (cached per span)."""
+        n = int(round(span_s / self.mpc.dt_grid_s))
+        if n not in self._t_grids:
+            self._t_grids[n] = np.arange(n + 1) * self.mpc.dt_grid_s
+        return self._t_grids[n]
+
+    def _lead_arrays(self, lead: LeadForecast, now_s: float, t_off: float, t_grid: np.ndarray):
         """Lead positions and speeds every ``pred_dt_s`` from now over the time grid, the
         prediction's last speed held beyond it."""
-        span = t_off + self.t_grid[-1]
+        span = t_off + t_grid[-1]
         n = int(math.ceil(span / lead.pred_dt_s)) + 1
         pred = np.clip(np.asarray(lead.pred_speed_mps, float), 0.0, None)
         if pred.size == 0 or not np.all(np.isfinite(pred)):
@@ -129,10 +160,13 @@ class Planner:
         i0 = int(np.clip(round(v0 / g.dv), 0, nv - 1))
         kN = min(k_first + ms.horizon_stages - (0 if starts_at_boundary else 1), Ng)
         kN_nominal = kN
+        k_lo = max(k_first - 1, 0)
+        t_grid = self.t_grid(self.time_span_s(signals, now_s, pos[kN] - x_m,
+                                              float(np.min(rg.limit_cap_mps[k_lo:kN + 1]))))
         lead_kw: dict = {"has_lead": False}
         lt_abs = lp = None
         if lead is not None:
-            span, vs, lp, lt_abs = self._lead_arrays(lead, now_s, t_off)
+            span, vs, lp, lt_abs = self._lead_arrays(lead, now_s, t_off, t_grid)
             lead_kw = dict(has_lead=True, lead_t0_s=-t_off, lead_dt_s=lead.pred_dt_s,
                            lead_position_m=lp, lead_speed_mps=vs, d0_m=self.gap.d0_m + ms.gap_margin_m,
                            t_gap_s=self.gap.time_gap_s, a_max_mps2=self.gap.accel_mps2,
@@ -176,7 +210,7 @@ class Planner:
         wst, wen = self._windows(signals, glob, bpos, N, t0_abs)
         soc0 = float(np.clip(soc, g.soc_grid[0], g.soc_grid[-1]))
         prob = ShortTermProblem(
-            v_grid=g.v_grid, soc_grid=g.soc_grid, t_grid=self.t_grid, offset_min=int(g.offset_min),
+            v_grid=g.v_grid, soc_grid=g.soc_grid, t_grid=t_grid, offset_min=int(g.offset_min),
             stage_cost=stage_cost_all, stage_dsoc=np.concatenate([t.stage_dsoc, d0]),
             stage_dt=np.concatenate([t.stage_dt, dt0]), stage_profile=profile,
             v_max_index=vmax, terminal_cost=lt.terminal_cost(int(glob[-1])),

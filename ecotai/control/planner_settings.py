@@ -7,7 +7,7 @@ inside the 1 s control period; measurements in the README's controller section):
   the top speed needs (20 m/s at 2 m/s² → 100 m) and most of the 300 m V2I
   range, so a red seen over V2I is inside the horizon within a few seconds;
   beyond it the long-term value J_LT carries the rest of the route.
-- t grid: 1 s steps. Time is interpolated linearly between grid points and a
+- t grid: 1 s steps, its span sized per solve from the SPaT in range. Time is interpolated linearly between grid points and a
   node next to an infeasible one is infeasible, so each stage upstream of a
   time limit (a green's end, the predicted lead) loses up to one grid step;
   plans far in the horizon are conservative by up to ~1 s per stage (they are
@@ -30,8 +30,16 @@ class PlannerSettings:
     dt_grid_s: float = param(1.0, "s", low=0.05, high=5.0)
     """Time-grid step, also the waiting step at v = 0 [s]."""
     horizon_time_s: float = param(100.0, "s", low=5.0, high=600.0)
-    """Span of the time grid; arrival later is infeasible [s]. The grid must hold the longest
-    wait at a red plus the time to drive the horizon, or a red cannot be waited out."""
+    """Least span of the time grid; arrival later is infeasible [s]. Each solve sizes the grid
+    from the SPaT in range (see ``Planner.time_span_s``): the longest closed phase plus the time
+    to drive the horizon plus ``time_slack_s``, at least this, at most ``max_horizon_time_s``."""
+    max_horizon_time_s: float = param(240.0, "s", low=5.0, high=1200.0)
+    """Longest span of the time grid [s]: the solve time grows in proportion to it; 240 s holds a
+    180 s cycle's longest closed phase (with a 25 s green: 157 s with the margins) plus the time
+    to drive the horizon."""
+    time_slack_s: float = param(10.0, "s", low=0.0, high=120.0)
+    """Added to the closed phase + drive time when sizing the grid: the lead-reach rule
+    (``reach_slack_s``) and the first stage's snap need the grid to end beyond the last crossing [s]."""
     control_period_s: float = param(1.0, "s", low=0.1, high=10.0)
     """Re-solve period [s]."""
     min_first_stage_m: float = param(4.0, "m", low=0.5, high=20.0)

@@ -72,9 +72,10 @@ class EcoSettings:
 def check_scenario(scenario, settings: EcoSettings) -> None:
     """Reject scenario settings no eco plan can satisfy, before simulating.
 
-    A speed limit of 0 (or below the first velocity grid step), or a signal whose
-    red + yellow (plus the crossing margins) is longer than the short-term time
-    grid can hold — its green window can never be met within a horizon.
+    A speed limit of 0 (or below the first velocity grid step), a green shorter than the
+    crossing margins, or a signal whose red + yellow is longer than the planner's longest
+    time grid can wait (``PlannerSettings.max_horizon_time_s`` less the time to drive the
+    horizon at the signal's limit, the margins and ``time_slack_s``).
     """
     src = getattr(scenario, "source", "") or getattr(scenario, "name", "scenario")
     route = route_from_scenario(scenario)
@@ -83,18 +84,22 @@ def check_scenario(scenario, settings: EcoSettings) -> None:
         if lim < settings.problem.dv_mps:
             raise EcotaiError(f"{src}: segments[{n}].speed_limit_mps = {lim:g} leaves no feasible plan "
                               f"(allowed: >= {settings.problem.dv_mps:g} m/s)")
-    ms = settings.planner
+    ms, ps = settings.planner, settings.problem
+    horizon_m = ms.horizon_stages * ps.dd_m
     for n, s in enumerate(scenario.signals):
-        closed = s.cycle_s - s.green_s + ms.green_start_margin_s + ms.green_end_margin_s
-        usable = s.green_s - ms.green_start_margin_s - ms.green_end_margin_s
-        if usable <= 0:
+        margins = ms.green_start_margin_s + ms.green_end_margin_s
+        if s.green_s - margins <= 0:
             raise EcotaiError(f"{src}: signals[{n}].green_s = {s.green_s:g} s: the green window can never "
-                              f"be met with the crossing margins (allowed: > "
-                              f"{ms.green_start_margin_s + ms.green_end_margin_s:g} s)")
-        if closed >= ms.horizon_time_s - 10.0:
-            raise EcotaiError(f"{src}: signals[{n}] is closed for {closed:g} s per cycle, longer than the "
-                              f"MPC time grid can wait (allowed: < planner.horizon_time_s - 10 = "
-                              f"{ms.horizon_time_s - 10:g} s)")
+                              f"be met with the crossing margins (allowed: > {margins:g} s)")
+        # the planner's grid holds the closed phase + the horizon's drive time + slack (Planner.time_span_s)
+        v = route.speed_limit_at(s.position_m)
+        drive = horizon_m / v + v / (2 * ps.accel_max_mps2) + v / (2 * ps.decel_max_mps2)
+        allowed = ms.max_horizon_time_s - ms.time_slack_s - drive - margins
+        closed = s.cycle_s - s.green_s
+        if closed > allowed:
+            raise EcotaiError(f"{src}: signals[{n}] is closed for {closed:g} s per cycle (cycle_s - green_s), "
+                              f"longer than the planner's time grid can wait (allowed: <= {allowed:.0f} s "
+                              f"with planner.max_horizon_time_s = {ms.max_horizon_time_s:g} s)")
 
 
 _LT_CACHE: dict = {}
@@ -158,7 +163,8 @@ class EcoController:
             self._vehicle = load_vehicle()
         th, ps = st.thresholds, st.problem
         self.forecaster = Forecaster(self._predictor_obj or self._make_predictor(),
-                                     int(round(st.th_s / HISTORY_DT_S)), th.forecast_standing_lead_mps,
+                                     int(round(st.th_s / HISTORY_DT_S)), int(round(st.tp_s / HISTORY_DT_S)),
+                                     th.forecast_standing_lead_mps,
                                      self.route.signals_m, scenario.v2i_range_m, oracle=self.predictor == "oracle")
         self.supervisor = Supervisor(st.gap, st.safety, st.supervisor, th, self.route.stop_signs_m,
                                      getattr(scenario, "stop_zone_m", 5.0),
