@@ -105,3 +105,47 @@ def test_settings_change_the_thresholds():
     v = np.full(100, 3.5)
     assert _m(_trace(v)).creep_time_s == 0.0
     assert _m(_trace(v), settings=RideSettings(creep_speed_mps=4.0)).creep_time_s == pytest.approx(10.0)
+
+
+class _Creeper:
+    """Plant-driven test controller: crawls at 2 m/s in the open, a named rule on some periods."""
+
+    name = "creeper"
+    predictor = None
+    uses_sumo_driver = False
+
+    def reset(self, scenario, departure_index):
+        pass
+
+    def command(self, obs):
+        from ecotai.controllers.base import Command
+
+        rule = "stop_approach" if 20.0 <= obs.position_m < 40.0 or 60.0 <= obs.position_m < 70.0 else None
+        return Command(target_speed_mps=2.0, override=rule, override_reason=f"test rule at {obs.position_m:.0f} m"
+                       if rule else None)
+
+
+@pytest.mark.sumo
+def test_cosim_summary_and_recording_carry_the_ride_metrics(tmp_path):
+    """A real SUMO trip: the summary and the recording's run/summary have the keys; overrides are
+    counted per activation and logged with their reason."""
+    import dataclasses
+
+    from ecotai.record import read_recording
+    from ecotai.scenario import load_scenario
+    from ecotai.sim import run_simulation
+
+    sc = load_scenario("suite/no_lead")
+    sc = dataclasses.replace(sc, length_m=100.0, segments=(dataclasses.replace(sc.segments[0], end_m=100.0),),
+                             signals=())
+    path = tmp_path / "creep.rrd"
+    res = run_simulation(sc, _Creeper(), 0, recorder=path)
+    s = res.summary
+    assert s["status"] == "arrived" and s["overrides"] == {"stop_approach": 2}
+    assert s["creep_time_s"] > 0.8 * s["travel_time_s"]  # 2 m/s with nothing ahead: creeping
+    assert 0.0 < s["max_accel_mps2"] and s["comfort_exceed_s"] >= 0.0
+    data = read_recording(path)
+    for k in ("max_decel_mps2", "max_accel_mps2", "comfort_exceed_s", "creep_time_s", "overrides"):
+        assert data.summary[k] == s[k]
+    texts = [e.text for e in data.events if "supervisor rule" in e.text]
+    assert len(texts) == 2 and "stop_approach: test rule at 2" in texts[0]
