@@ -26,6 +26,8 @@ SUMMARY_LINES = (
     ("stop_sign_violations", "stop-sign violations", "", "{}"), ("min_gap_m", "min gap", "m", "{:.2f}"),
     ("min_time_headway_s", "min time headway", "s", "{:.2f}"), ("fallbacks", "fallbacks", "", "{}"),
     ("mpc_solve_ms_median", "MPC solve median", "ms", "{:.1f}"), ("mpc_solve_ms_p95", "MPC solve p95", "ms", "{:.1f}"),
+    ("max_decel_mps2", "max deceleration", "m/s^2", "{:.2f}"), ("max_accel_mps2", "max acceleration", "m/s^2", "{:.2f}"),
+    ("comfort_exceed_s", "beyond comfort bounds", "s", "{:.1f}"), ("creep_time_s", "creeping", "s", "{:.1f}"),
 )
 
 
@@ -66,6 +68,8 @@ def _print_summary(s: dict) -> None:
         v = s.get(key)
         text = "-" if v is None else fmt.format(v)
         click.echo(f"  {label:22s} {text} {unit}".rstrip())
+    if s.get("overrides"):
+        click.echo(f"  {'overrides':22s} " + ", ".join(f"{k} {n}" for k, n in sorted(s["overrides"].items())))
 
 
 @click.command("simulate")
