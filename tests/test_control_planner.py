@@ -241,12 +241,12 @@ def test_a_window_mean_turns_a_staircase_into_a_gentle_deceleration():
 
 
 def test_the_time_grid_holds_a_long_red(mpc):
-    """A 150 s cycle with 25 s of green (closed 125 s), red for the next 60 s: the grid is sized
-    from the SPaT (longest closed phase + margins + the horizon's drive time + slack), beyond the
-    least span of 60 s that could not hold the wait; without signals the least span is used.
-    (The 600 m fixture route cannot recharge a much longer standstill's auxiliary drain.)"""
+    """A 150 s cycle with 25 s of green (closed 125 s): the grid is sized from the SPaT (longest
+    closed phase + margins + the horizon's drive time + slack), beyond the least span; without
+    signals the least span is used, and it is capped at max_horizon_time_s. (The 600 m fixture
+    route cannot recharge a standstill much longer than ~30 s: the plan stands, it does not crawl.)"""
     now, x0 = 100.0, 200.0
-    sig = SignalInfo(300.0, ((now + 60.0, now + 85.0), (now + 210.0, now + 235.0)))
+    sig = SignalInfo(300.0, ((now + 40.0, now + 65.0), (now + 190.0, now + 215.0)))
     built = mpc.build(now, x0, 10.0, 0.55, [sig], None, ())
     length = built.problem.boundary_position_m[-1] - x0
     need = 125.0 + MS.green_start_margin_s + MS.green_end_margin_s + mpc.drive_time_s(length, 14.0) + MS.time_slack_s
@@ -254,9 +254,9 @@ def test_the_time_grid_holds_a_long_red(mpc):
     assert built.problem.t_grid[-1] > 150.0
     plan = _dp(mpc.plan(now, x0, 10.0, 0.55, [sig], None))
     t_cross, _ = _crossing_time(plan, 300.0 - PS.stop_setback_m)
-    assert now + 60.0 + MS.green_start_margin_s - 1e-6 <= t_cross <= now + 85.0 - MS.green_end_margin_s + 1e-6
-    assert plan.time_s[-1] - now > MS.horizon_time_s  # the plan ends beyond the least span
+    assert now + 40.0 + MS.green_start_margin_s - 1e-6 <= t_cross <= now + 65.0 - MS.green_end_margin_s + 1e-6
+    moving = plan.speed_mps[plan.speed_mps > 0]
+    assert moving.min() >= 3.0 - 1e-9  # it stands or drives: no crawl towards the green
     assert mpc.build(now, x0, 10.0, 0.55, [], None, ()).problem.t_grid[-1] == MS.horizon_time_s
-    # capped: a closed phase beyond the longest grid (check_scenario refuses such a signal)
     far = SignalInfo(300.0, ((now + 400.0, now + 430.0),))
     assert mpc.build(now, x0, 10.0, 0.55, [far], None, ()).problem.t_grid[-1] == MS.max_horizon_time_s

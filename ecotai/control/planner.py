@@ -76,8 +76,15 @@ class Planner:
             settings, accel_max_mps2=settings.accel_max_mps2 * planner.first_stage_slack,
             decel_max_mps2=settings.decel_max_mps2 * planner.first_stage_slack))
         wb = planner.blocked_time_weight
-        t = plan.tables
-        self._cost_blocked = np.where(np.isfinite(t.stage_cost),
+        t, g = plan.tables, plan.grids
+        # no boundary speed between 0 and least_moving_mps (below half the slowest limit: a
+        # limit itself is always plannable)
+        creep = min(self.th.least_moving_mps, 0.5 * float(np.min(plan.route_grid.limit_cap_mps)))
+        self.creep_speed = (g.v_grid > 0) & (g.v_grid < creep - 1e-9)
+        j = np.arange(len(g.v_grid))[:, None] + g.offset_min + np.arange(g.no)[None, :]
+        into = self.creep_speed[np.clip(j, 0, len(g.v_grid) - 1)][None, :, :, None]
+        self._cost = np.where(into, np.inf, t.stage_cost)
+        self._cost_blocked = np.where(np.isfinite(self._cost),
                                       stage_cost(settings, t.stage_fuel_g, t.stage_dt[..., None], time_weight=wb),
                                       np.inf)
         self._wait_blocked = float(stage_cost(settings, fuel_w, planner.dt_grid_s, time_weight=wb))
@@ -200,8 +207,9 @@ class Planner:
             cost_row = np.where(np.isfinite(cost_row), stage_cost(
                 self.settings, row.fuel_g, dt_fin, time_weight=ms.blocked_time_weight), np.inf)
         t = lt.tables
+        cost_row = np.where(self.creep_speed[:, None], np.inf, cost_row)
         c0, d0, dt0, b0 = self.first.as_profile(i0, cost_row, row)
-        stage_cost_all = np.concatenate([self._cost_blocked if blocked else t.stage_cost, c0])
+        stage_cost_all = np.concatenate([self._cost_blocked if blocked else self._cost, c0])
         profile = np.concatenate([[t.stage_cost.shape[0]], rest_prof]).astype(np.int32)
         vmax_all = rg.v_max_index(g, served=served_stops)
         vmax = np.array([vmax_all[k] if k >= 0 else nv - 1 for k in glob], dtype=np.int32)

@@ -9,8 +9,8 @@ Order of one call (``track`` then, after the supervisor, ``limit``):
 3. BSG torque = the plan's torque for the stage being driven (None: the ECM splits,
    when ``command_bsg`` is off, the plan stands, or the ego and target stand);
 4. (supervisor) overrides;
-5. rate limit: the target moves at most the comfort acceleration (× the first stage's
-   slack) up and twice the comfort deceleration down per second from the previous
+5. rate limit: the target moves at most ``rate_up_factor`` × the comfort acceleration up
+   and ``rate_down_factor`` × the comfort deceleration down per second from the previous
    target — skipped under an emergency override;
 6. clipped at 0; its rate is kept for the next re-plan's step 2.
 
@@ -43,17 +43,20 @@ class TrackerSettings:
     off): a stepped target makes the PI driver brake hard for one step, beyond the regen [s]."""
     command_bsg: bool = param(True)
     """Send the plan's BSG torque to the plant (False: the baseline ECM splits the torque) [-]."""
+    rate_up_factor: float = param(1.3, "-", low=0.1, high=5.0)
+    """The target rises at most this times the comfort acceleration per second [-]."""
+    rate_down_factor: float = param(2.0, "-", low=0.1, high=5.0)
+    """The target falls at most this times the comfort deceleration per second [-]."""
 
 
 class Tracker:
     """Per-trip tracker state: the last target, its rate and the re-plan fade."""
 
     def __init__(self, settings: TrackerSettings, accel_max_mps2: float, decel_max_mps2: float,
-                 first_stage_slack: float, standing_mps: float):
+                 standing_mps: float):
         self.s = settings
         self.accel_max_mps2 = accel_max_mps2
         self.decel_max_mps2 = decel_max_mps2
-        self.slack = first_stage_slack
         self.standing_mps = standing_mps
         self.last_target: float | None = None
         self.last_rate = 0.0
@@ -80,8 +83,8 @@ class Tracker:
         """Steps 5–6: the rate-limited, non-negative target [m/s]."""
         if not emergency:
             prev = self.last_target if self.last_target is not None else obs.speed_mps
-            up = self.accel_max_mps2 * self.slack * hold_s
-            down = self.decel_max_mps2 * 2.0 * hold_s
+            up = self.accel_max_mps2 * self.s.rate_up_factor * hold_s
+            down = self.decel_max_mps2 * self.s.rate_down_factor * hold_s
             target = min(max(target, prev - down), max(prev, obs.speed_mps) + up)
         target = float(max(target, 0.0))
         if self.last_target is not None:

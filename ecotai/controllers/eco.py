@@ -169,8 +169,7 @@ class EcoController:
         self.supervisor = Supervisor(st.gap, st.safety, st.supervisor, th, self.route.stop_signs_m,
                                      getattr(scenario, "stop_zone_m", 5.0),
                                      getattr(scenario, "stop_speed_mps", 0.1), ps.decel_max_mps2)
-        self.tracker = Tracker(st.tracker, ps.accel_max_mps2, ps.decel_max_mps2,
-                               st.planner.first_stage_slack, th.ego_standing_mps)
+        self.tracker = Tracker(st.tracker, ps.accel_max_mps2, ps.decel_max_mps2, th.ego_standing_mps)
         self.result: PlanResult | None = None
         self.last_solve_t = -math.inf
         self.lt: LongTermPlan | None = None
