@@ -34,11 +34,14 @@ MS = PlannerSettings(horizon_stages=14, dt_grid_s=1.0, horizon_time_s=60.0, back
 GAP = GapParams()
 
 
+from ecotai.vehicle.params import load_vehicle  # noqa: E402
+
+_VEH = load_vehicle()
+
+
 @pytest.fixture(scope="module")
 def mpc():
-    from ecotai.vehicle.params import load_vehicle
-
-    veh = load_vehicle()
+    veh = _VEH
     model = vehicle_stage_model(veh)
     lt = plan_longterm(ROUTE, model, PS, 0.55, vehicle_soc_bounds(veh), vehicle_bsg_limits_nm(veh),
                        solver=kref.solve_longterm)
@@ -260,3 +263,20 @@ def test_the_time_grid_holds_a_long_red(mpc):
     assert mpc.build(now, x0, 10.0, 0.55, [], None, ()).problem.t_grid[-1] == MS.horizon_time_s
     far = SignalInfo(300.0, ((now + 400.0, now + 430.0),))
     assert mpc.build(now, x0, 10.0, 0.55, [far], None, ()).problem.t_grid[-1] == MS.max_horizon_time_s
+
+
+@pytest.mark.parametrize("x0", [170.0, 200.0])
+def test_a_green_reachable_at_the_current_speed_is_taken(mpc, x0):
+    """Cruising at 12 m/s reaches the line 1 s before the green's end less its margin. The
+    sweep's time rounding (~0.2 s per stage here) alone refused it (it stopped for the next
+    green, or found no plan); with the compensated green ends the plan goes, and the rollout's
+    exact check keeps the crossing inside the true window."""
+    now, line = 100.0, 300.0 - PS.stop_setback_m
+    end = now + (line - x0) / 12.0 + MS.green_end_margin_s + 1.0
+    sig = SignalInfo(300.0, ((now - 10.0, end), (end + 30.0, end + 60.0)))
+    t_cross, v = _crossing_time(_dp(mpc.plan(now, x0, 12.0, 0.55, [sig], None)), line)
+    assert t_cross <= end - MS.green_end_margin_s + 1e-6 and v > 8.0
+    plain = Planner(mpc.lt, mpc.first.model, vehicle_standstill_model(_VEH), PS,
+                    dataclasses.replace(MS, compensate_time_rounding=False), GAP)
+    r = plain.plan(now, x0, 12.0, 0.55, [sig], None)
+    assert r.mode is PlanMode.INFEASIBLE or _crossing_time(r.trajectory, line)[0] > end

@@ -55,6 +55,15 @@ class BuiltProblem:
     """A standing lead ends the horizon early (time discounted)."""
     lead_time_s: np.ndarray | None = None
     lead_position_m: np.ndarray | None = None
+    exact_window_end: np.ndarray | None = None
+    """[N+1, W] the true green ends when ``problem``'s are moved later by the rounding
+    compensation (``PlannerSettings.compensate_time_rounding``); None when they are not."""
+
+    def exact_problem(self) -> ShortTermProblem:
+        """The problem with the true green ends."""
+        if self.exact_window_end is None:
+            return self.problem
+        return dataclasses.replace(self.problem, window_end=self.exact_window_end)
 
 
 class Planner:
@@ -216,6 +225,10 @@ class Planner:
         vmax[0] = max(vmax[0], i0)
         t0_abs = now_s + t_off
         wst, wen = self._windows(signals, glob, bpos, N, t0_abs)
+        wen_exact = None
+        if ms.compensate_time_rounding and np.isfinite(wen).any():
+            wen_exact = wen
+            wen = self._rounding_compensated(wen, bpos, max(v_mps, self.th.least_moving_mps, 1.0))
         soc0 = float(np.clip(soc, g.soc_grid[0], g.soc_grid[-1]))
         prob = ShortTermProblem(
             v_grid=g.v_grid, soc_grid=g.soc_grid, t_grid=t_grid, offset_min=int(g.offset_min),
@@ -227,7 +240,17 @@ class Planner:
             **lead_kw)
         return BuiltProblem(problem=prob, stage_bsg_nm=np.concatenate([t.stage_bsg_nm, b0]),
                             k_global=glob, t_offset_s=t_off, t0_abs_s=t0_abs, i0=i0, soc0=soc0,
-                            blocked=blocked, lead_time_s=lt_abs, lead_position_m=lp)
+                            blocked=blocked, lead_time_s=lt_abs, lead_position_m=lp,
+                            exact_window_end=wen_exact)
+
+    def _rounding_compensated(self, wen: np.ndarray, bpos: np.ndarray, v_ref_mps: float) -> np.ndarray:
+        """Green ends [N+1, W] moved later by the time rounding the sweep applies at every stage
+        before them along a drive at ``v_ref_mps``: Σ (ceil(dt/Δt)·Δt − dt) [s]."""
+        dtg = self.mpc.dt_grid_s
+        dt = np.diff(bpos) / v_ref_mps
+        loss = np.concatenate([[0.0], np.cumsum(np.ceil(dt / dtg - 1e-9) * dtg - dt)])
+        finite = np.isfinite(wen) & (wen >= 0)
+        return np.where(finite, wen + loss[:, None], wen)
 
     def _windows(self, signals: list[SignalInfo], glob: np.ndarray, bpos: np.ndarray, N: int,
                  t0_abs: float) -> tuple[np.ndarray, np.ndarray]:
@@ -326,11 +349,16 @@ class Planner:
         if built is PlanMode.KINEMATIC_STOP:
             return self._kinematic_stop(now_s, x_m, v_mps, soc, signals, lead, served_stops,
                                         time.perf_counter() - t0)
-        prob = built.problem
+        prob = built.exact_problem()
         t1 = time.perf_counter()
-        sol = self.solve(prob)
-        t2 = time.perf_counter()
+        sol = self.solve(built.problem)
         ro = rollout(prob, sol, float(prob.v_grid[built.i0]), built.soc0, 0.0)
+        if not ro.feasible[-1] and built.exact_window_end is not None:
+            # the compensated green ends led to a plan later than a true end: solve exactly
+            built = dataclasses.replace(built, problem=prob, exact_window_end=None)
+            sol = self.solve(prob)
+            ro = rollout(prob, sol, float(prob.v_grid[built.i0]), built.soc0, 0.0)
+        t2 = time.perf_counter()
         if not ro.feasible[-1]:
             if self._stands_behind(x_m, v_mps, lead):
                 return self._kinematic_stop(now_s, x_m, v_mps, soc, signals, lead, served_stops,

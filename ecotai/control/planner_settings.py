@@ -52,6 +52,14 @@ class PlannerSettings:
     """Crossing no earlier than this after a green starts (the plant lags its target) [s]."""
     green_end_margin_s: float = param(1.5, "s", low=0.0, high=10.0)
     """Crossing no later than this before a green ends (tracking error, yellow is not green) [s]."""
+    compensate_time_rounding: bool = param(True)
+    """Bound the time-interpolation creep at green ends: the sweep treats a time node next to an
+    infeasible one as infeasible, so each stage before a green's end rounds the arrival up to
+    the next grid step (``ceil(dt) - dt`` per stage: ~2.4 s over 12 stages of 10 m at 12 m/s)
+    and a green reachable at the current speed was refused. The DP's green ends are moved later
+    by that rounding along a drive at the current speed; the rollout checks the true green
+    windows at the exact times, and if it finds no plan the problem is solved again with the
+    true windows (so a plan is never later than a green's true end)."""
     radar_range_m: float = param(250.0, "m", low=10.0, high=1000.0)
     """Radar range [m]; the gap's upper bound when ``keep_lead_in_range``."""
     gap_margin_m: float = param(1.0, "m", low=0.0, high=20.0)
