@@ -25,7 +25,7 @@ from ecotai.cli.common import echo_json, parse_int_range
               help="Folder for the PNG figures [default: recordings/compare-<scenario>/].")
 @click.option("--no-plots", is_flag=True, help="Skip the figures.")
 @click.option("--suite", is_flag=True,
-              help="Run the scenario suite (ecotai/data/scenarios/suite) instead of --scenario; one line per "
+              help="Run the scenario suite (ecotai/data/scenarios/suite) instead of --scenario (no figures); one line per "
                    "scenario and controller [default controllers: baseline,eco+gru; departures: 0].")
 @click.option("--suite-filter", default=None,
               help="With --suite: comma-separated suite names or globs, e.g. 'short_greens,long_cycle_*'.")
