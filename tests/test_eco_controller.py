@@ -248,14 +248,32 @@ def _replan_steps(settings, vehicle):
     return np.asarray(out)
 
 
+def test_launch_target_does_not_run_away_from_a_lagging_ego(vehicle):
+    """Standing at a green with the engine starting (the ego does not move yet): the target
+    rises at most rate_up_factor × a_max × call period above the measured speed (the first call
+    assumes the 1 s control period) and then holds while the ego stands."""
+    c = EcoController(predictor="cv", settings=FAST, vehicle=vehicle)
+    c.reset(mini(), 0)
+    sig = SignalObs("s1", 350.0, "G", 20.0, ((0.0, 28.0),))
+    up = FAST.tracker.rate_up_factor * FAST.problem.accel_max_mps2 * 1.0
+    out = []
+    for t in np.arange(10.0, 11.0, 0.1):
+        obs = Observation(time_s=float(t), position_m=100.0, speed_mps=0.0, accel_mps2=0.0, soc=0.55, lead=None,
+                          signals=(sig,), next_stop_sign_m=640.0, speed_limit_mps=13.4, grade=0.0)
+        out.append(c.command(obs).target_speed_mps)
+    assert 0.0 < out[0] <= up + 1e-9 and max(out) == out[0]
+
+
 def test_replans_do_not_step_the_target(vehicle):
     # lookahead 0.5 s at 10 Hz calls: a changed first-stage acceleration Δa steps the target by
     # Δa * 0.4 m/s in one 0.1 s call unless the step is faded out over replan_blend_s
     # (the plan's own speed as the target: the mean over target_window_s bends the target's
     # rate between re-plans too)
-    plain = dataclasses.replace(FAST, tracker=TrackerSettings(target_window_s=0.0))
+    # (the rate limit at rate_up_factor = 5 never binds here: only the fade shapes re-plans)
+    plain = dataclasses.replace(FAST, tracker=TrackerSettings(target_window_s=0.0, rate_up_factor=5.0))
     on = _replan_steps(plain, vehicle)
-    off = _replan_steps(dataclasses.replace(plain, tracker=TrackerSettings(target_window_s=0.0, replan_blend_s=0.0)), vehicle)
+    off = _replan_steps(dataclasses.replace(plain, tracker=TrackerSettings(
+        target_window_s=0.0, rate_up_factor=5.0, replan_blend_s=0.0)), vehicle)
     assert len(on) > 20 and len(off) > 20
     assert off.max() > 0.2  # without the fade: a re-plan changes the commanded accel by > 2 m/s^2
     assert on.max() < 0.25 * off.max()

@@ -9,9 +9,10 @@ Order of one call (``track`` then, after the supervisor, ``limit``):
 3. BSG torque = the plan's torque for the stage being driven (None: the ECM splits,
    when ``command_bsg`` is off, the plan stands, or the ego and target stand);
 4. (supervisor) overrides;
-5. rate limit: the target moves at most ``rate_up_factor`` × the comfort acceleration up
-   and ``rate_down_factor`` × the comfort deceleration down per second from the previous
-   target — skipped under an emergency override;
+5. rate limit: the target rises at most ``rate_up_factor`` × the comfort acceleration per
+   second above the measured speed (holding the previous target while the ego lags it) and
+   falls at most ``rate_down_factor`` × the comfort deceleration per second below the
+   previous target — skipped under an emergency override;
 6. clipped at 0; its rate is kept for the next re-plan's step 2.
 
 At the route's end (``PlanMode.END``) the target holds the speed within the limit.
@@ -43,8 +44,11 @@ class TrackerSettings:
     off): a stepped target makes the PI driver brake hard for one step, beyond the regen [s]."""
     command_bsg: bool = param(True)
     """Send the plan's BSG torque to the plant (False: the baseline ECM splits the torque) [-]."""
-    rate_up_factor: float = param(1.3, "-", low=0.1, high=5.0)
-    """The target rises at most this times the comfort acceleration per second [-]."""
+    rate_up_factor: float = param(0.95, "-", low=0.1, high=5.0)
+    """The target rises at most this times the comfort acceleration per second above the
+    measured speed: the PI driver's feed-forward follows the target's rate, so the ego
+    accelerates at about this rate; just under 1 keeps the driver's small overshoot inside the
+    comfort bound [-]."""
     rate_down_factor: float = param(2.0, "-", low=0.1, high=5.0)
     """The target falls at most this times the comfort deceleration per second [-]."""
 
@@ -85,7 +89,9 @@ class Tracker:
             prev = self.last_target if self.last_target is not None else obs.speed_mps
             up = self.accel_max_mps2 * self.s.rate_up_factor * hold_s
             down = self.decel_max_mps2 * self.s.rate_down_factor * hold_s
-            target = min(max(target, prev - down), max(prev, obs.speed_mps) + up)
+            # rising: at most ``up`` above the measured speed, so the target never runs away
+            # from an ego that lags it (an engine start at a launch, a climb); it holds instead
+            target = min(max(target, prev - down), max(prev, obs.speed_mps + up))
         target = float(max(target, 0.0))
         if self.last_target is not None:
             self.last_rate = (target - self.last_target) / hold_s
