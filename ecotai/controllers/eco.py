@@ -28,6 +28,7 @@ from ecotai.control.supervisor import NO_PLAN, SAFE_GAP, Supervisor, SupervisorS
 from ecotai.control.thresholds import Thresholds
 from ecotai.control.tracker import Tracker, TrackerSettings
 from ecotai.errors import EcotaiError
+from ecotai.scenario import MPH
 from ecotai.longterm import LongTermPlan, plan_longterm
 from ecotai.problem import (
     ProblemSettings,
@@ -82,8 +83,10 @@ def check_scenario(scenario, settings: EcoSettings) -> None:
     route.validate(src)
     for n, (_, _, lim, _) in enumerate(route.segments):
         if lim < settings.problem.dv_mps:
-            raise EcotaiError(f"{src}: segments[{n}].speed_limit_mps = {lim:g} leaves no feasible plan "
-                              f"(allowed: >= {settings.problem.dv_mps:g} m/s)")
+            dv = settings.problem.dv_mps
+            raise EcotaiError(f"{src}: segments[{n}] speed limit {lim:g} m/s ({lim / MPH:.1f} mph) is below the "
+                              f"planner's velocity step: no feasible plan (allowed: speed_limit_mps >= {dv:g} "
+                              f"m/s, speed_limit_mph >= {dv / MPH:.2f} mph)")
     ms, ps = settings.planner, settings.problem
     horizon_m = ms.horizon_stages * ps.dd_m
     for n, s in enumerate(scenario.signals):
