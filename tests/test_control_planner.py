@@ -16,6 +16,7 @@ from ecotai.control.planner import Planner
 from ecotai.control.planner_settings import PlannerSettings
 from ecotai.control.safety import GapParams
 from ecotai.control.stops import stop_point_m
+from ecotai.control.thresholds import Thresholds
 from ecotai.longterm import plan_longterm
 from ecotai.problem import (
     ProblemSettings,
@@ -255,11 +256,15 @@ def test_the_time_grid_holds_a_long_red(mpc):
     need = 125.0 + MS.green_start_margin_s + MS.green_end_margin_s + mpc.drive_time_s(length, 14.0) + MS.time_slack_s
     assert built.problem.t_grid[-1] == pytest.approx(min(np.ceil(need), MS.max_horizon_time_s))
     assert built.problem.t_grid[-1] > 150.0
-    plan = _dp(mpc.plan(now, x0, 10.0, 0.55, [sig], None))
+    stands = Planner(mpc.lt, mpc.first.model, vehicle_standstill_model(_VEH), PS, MS, GAP,
+                     Thresholds(least_moving_mps=3.0))
+    plan = _dp(stands.plan(now, x0, 10.0, 0.55, [sig], None))
     t_cross, _ = _crossing_time(plan, 300.0 - PS.stop_setback_m)
     assert now + 40.0 + MS.green_start_margin_s - 1e-6 <= t_cross <= now + 65.0 - MS.green_end_margin_s + 1e-6
     moving = plan.speed_mps[plan.speed_mps > 0]
-    assert moving.min() >= 3.0 - 1e-9  # it stands or drives: no crawl towards the green
+    assert moving.min() >= 3.0 - 1e-9  # least_moving_mps: it stands or drives, no crawl
+    crawl = _dp(mpc.plan(now, x0, 10.0, 0.55, [sig], None))  # the default (off) crawls
+    assert crawl.speed_mps[crawl.speed_mps > 0].min() < 3.0
     assert mpc.build(now, x0, 10.0, 0.55, [], None, ()).problem.t_grid[-1] == MS.horizon_time_s
     far = SignalInfo(300.0, ((now + 400.0, now + 430.0),))
     assert mpc.build(now, x0, 10.0, 0.55, [far], None, ()).problem.t_grid[-1] == MS.max_horizon_time_s
