@@ -75,32 +75,31 @@ def capture(count: int = 50, scenario: str = "route19", departure: int = 0, pred
     for p in out.glob("p*.npz"):
         p.unlink()
     from ecotai.compare import run_controller
+    from ecotai.control.planner import BuiltProblem, Planner
     from ecotai.controllers import make_controller
-    from ecotai.mpc import ShortTermMpc
     from ecotai.scenario import load_scenario
     from ecotai.sim import build_network
 
     scen = load_scenario(scenario)
     seen = {"n": 0, "saved": 0}
-    orig = ShortTermMpc.build
+    orig = Planner.build
 
     def build(self, *a, **kw):
         built = orig(self, *a, **kw)
-        if isinstance(built, tuple):
+        if isinstance(built, BuiltProblem):
             seen["n"] += 1
             if seen["n"] % every == 1 and seen["saved"] < count:
-                prob, meta = built
-                save_problem(out / f"p{seen['saved']:03d}.npz", prob, meta["i0"], meta["soc0"],
-                             meta["stage_bsg_nm"])
+                save_problem(out / f"p{seen['saved']:03d}.npz", built.problem, built.i0, built.soc0,
+                             built.stage_bsg_nm)
                 seen["saved"] += 1
         return built
 
-    ShortTermMpc.build = build
+    Planner.build = build
     try:
         ctrl = make_controller("eco", predictor=predictor)
         run_controller(scen, ctrl, departure, recorder=None, progress=True, network=build_network(scen))
     finally:
-        ShortTermMpc.build = orig
+        Planner.build = orig
     return out
 
 

@@ -15,7 +15,7 @@ solve); per row:
   solve the same problems on a time grid twice as long (same step; the lead prediction
   extended at its last speed, as the builder extends it beyond the predictor's horizon).
 
-``plans_identical``: the MPC rollout (``ecotai.mpc_rollout``) from each problem's start
+``plans_identical``: the MPC's rollout (``ecotai.kernels.rollout``) from each problem's start
 gives bit-identical plans (speeds, SoC, times, BSG torques, feasibility) from the reach
 and the full solution of every implementation. ``taichi-cuda`` rows appear only where a
 CUDA GPU is found (probed in a subprocess). The numba peer is the Taichi rows kernel's
@@ -45,7 +45,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from mpc_capture import capture, capture_dir, extend_time_grid, load_problems  # noqa: E402
 
 IMPLS = ("taichi-cpu", "numba", "taichi-cuda")
-PLAN_KEYS = ("speed_mps", "soc", "time_s", "depart_s", "bsg_nm")
+PLAN_KEYS = ("speed_mps", "soc", "time_s", "wait_s", "offset", "bsg_level", "feasible")
 
 
 # ------------------------------------------------------------------------------- numba peer
@@ -173,7 +173,9 @@ def numba_solver():
 # ------------------------------------------------------------------------------- one impl
 def run_impl(impl: str, folder: Path, count: int) -> dict:
     """Solve every captured problem full and reach with one implementation (this process)."""
-    from ecotai.mpc_rollout import rollout
+    from types import SimpleNamespace
+
+    from ecotai.kernels.rollout import rollout
 
     probs = load_problems(folder)[:count]
     if impl.startswith("taichi"):
@@ -201,7 +203,7 @@ def run_impl(impl: str, folder: Path, count: int) -> dict:
     states = {m: [] for m in modes}
     plans = {m: [] for m in modes}
     # modes interleaved per problem: a load change on the shared machine hits all modes alike
-    for (p, i0, soc0, bsg), lp in zip(probs, long, strict=True):
+    for (p, i0, soc0, _bsg), lp in zip(probs, long, strict=True):
         for mode in modes:
             q = lp[0] if mode == "reach_long" else p
             start = None if mode == "full" else (float(q.v_grid[i0]), soc0, 0.0)
@@ -209,18 +211,18 @@ def run_impl(impl: str, folder: Path, count: int) -> dict:
             J, n_states = solve(q, start)
             ms[mode].append((time.perf_counter() - t0) * 1e3)
             states[mode].append(n_states)
-            plans[mode].append(rollout(q, J, i0, soc0, 0.0, bsg))
+            plans[mode].append(rollout(q, SimpleNamespace(J=J), float(q.v_grid[i0]), soc0, 0.0))
     for mode in modes:
         out["modes"][mode] = {"horizon_time_s": float(probs[0][0].t_grid[-1]) * (2 if mode == "reach_long" else 1),
                               "median_ms": round(statistics.median(ms[mode]), 2),
                               "p95_ms": round(float(np.percentile(ms[mode], 95)), 2),
                               "states_swept": int(statistics.median(states[mode])),
                               "states_swept_total": int(sum(states[mode]))}
-    same = [a["feasible"] == b["feasible"] and all(np.array_equal(a[k], b[k]) for k in PLAN_KEYS)
+    same = [all(np.array_equal(getattr(a, k), getattr(b, k)) for k in PLAN_KEYS)
             for a, b in zip(plans["full"], plans["reach"], strict=True)]
     out["plans_identical"] = bool(all(same))
     out["plans_differing"] = int(len(same) - sum(same))
-    out["feasible_plans"] = int(sum(a["feasible"] for a in plans["full"]))
+    out["feasible_plans"] = int(sum(bool(a.feasible[-1]) for a in plans["full"]))
     return out
 
 

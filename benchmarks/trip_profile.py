@@ -4,9 +4,9 @@ Runs ``ecotai simulate --no-record`` 's default trip (route19, eco + GRU-ED,
 departure 0) in a subprocess per tree and times, by wrapping the functions at
 class/module level (no edits to the code under test):
 
-- ``dp_solve``: ``ShortTermMpc.solve_problem`` (the short-term backward sweep);
-- ``problem_build``: ``ShortTermMpc.build`` (short-term tables, windows, lead arrays);
-- ``rollout``: the MPC's forward pass (``ecotai.mpc.rollout``);
+- ``dp_solve``: ``Planner.solve`` (before issue 14: ``ShortTermMpc.solve_problem``), the short-term backward sweep;
+- ``problem_build``: ``Planner.build`` (``ShortTermMpc.build``): short-term tables, windows, lead arrays;
+- ``rollout``: the MPC's forward pass (the kernels' rollout; before: ``ecotai.mpc.rollout``);
 - ``predictor``: ``EcoController._forecast`` (GRU-ED call and the forecast it builds);
 - ``controller_other``: the rest of ``EcoController.command`` (tracking, safety, stop logic);
 - ``controller_setup``: ``EcoController.reset`` (long-term DP, predictor load);
@@ -85,7 +85,6 @@ class Timers:
 
 def run_one(departure: int, predictor: str) -> dict:
     """Time one trip in this process (the tree already on sys.path)."""
-    import ecotai.mpc as mpc
     from ecotai.compare import run_controller
     from ecotai.controllers import make_controller
     from ecotai.controllers.eco import EcoController
@@ -95,10 +94,21 @@ def run_one(departure: int, predictor: str) -> dict:
     from ecotai.vehicle import EgoVehicle
 
     tm = Timers()
-    tm.wrap(mpc.ShortTermMpc, "solve_problem", "dp_solve")
-    tm.wrap(mpc.ShortTermMpc, "build", "problem_build")
-    tm.wrap(mpc, "rollout", "rollout")
-    tm.wrap(EcoController, "_forecast", "predictor")
+    try:  # the planner -> tracker -> supervisor layout (issue 14)
+        import ecotai.control.planner as planner
+        from ecotai.control.forecast import Forecaster
+
+        tm.wrap(planner.Planner, "solve", "dp_solve")
+        tm.wrap(planner.Planner, "build", "problem_build")
+        tm.wrap(planner, "rollout", "rollout")
+        tm.wrap(Forecaster, "forecast", "predictor")
+    except ImportError:  # the layout before it (commit 4902229): ecotai.mpc
+        import ecotai.mpc as mpc
+
+        tm.wrap(mpc.ShortTermMpc, "solve_problem", "dp_solve")
+        tm.wrap(mpc.ShortTermMpc, "build", "problem_build")
+        tm.wrap(mpc, "rollout", "rollout")
+        tm.wrap(EcoController, "_forecast", "predictor")
     tm.wrap(EcoController, "command", "command")
     tm.wrap(EcoController, "reset", "controller_setup")
     tm.wrap(EgoVehicle, "step", "plant")

@@ -65,10 +65,16 @@ def ngsim_idm_table() -> dict[str, np.ndarray]:
     return {k: np.array([float(r[k]) for r in rows]) for k in rows[0] if k != "pair"}
 
 
-def human_driver(scenario: Scenario) -> DriverModel:
-    """The resolved driver model of ``scenario.lead.human_model`` for ``scenario.seed``."""
+def human_driver(scenario: Scenario, base: DriverModel | None = None) -> DriverModel:
+    """The resolved driver model of ``scenario.lead.human_model`` for ``scenario.seed``.
+
+    ``base`` is the driver the model is applied to: the lead's (``scenario.lead.driver``, the
+    default) or the baseline ego's (``scenario.human_driver_model()``, see
+    :func:`ego_human_driver`); ``idm-sampled`` and ``krauss`` replace its parameters by the same
+    seeded draw for both.
+    """
     name = scenario.lead.human_model
-    base = scenario.lead.driver
+    base = scenario.lead.driver if base is None else base
     if name == "idm":
         return base
     if name == "idm-noise":
@@ -87,8 +93,19 @@ def human_driver(scenario: Scenario) -> DriverModel:
                       "one of " + ", ".join(HUMAN_MODELS))
 
 
-def with_human_model(scenario: Scenario, name: str, source: str = "--driver") -> Scenario:
-    """``scenario`` with ``lead.human_model = name`` (an unknown name raises ``ConfigError``)."""
+def ego_human_driver(scenario: Scenario) -> DriverModel:
+    """The resolved human driver of the baseline (and GLOSA) ego: ``human_model`` applied to
+    ``scenario.human_driver_model()`` (the scenario's ``[human_driver]``, else the lead's model)."""
+    return human_driver(scenario, scenario.human_driver_model())
+
+
+def check_human_model(name: str, source: str = "--driver") -> None:
+    """Raise ``ConfigError`` naming ``driver`` unless ``name`` is one of ``HUMAN_MODELS``."""
     if name not in HUMAN_MODELS:
         raise ConfigError(source, "driver", f"{name!r} is not a human-driver model", "one of " + ", ".join(HUMAN_MODELS))
+
+
+def with_human_model(scenario: Scenario, name: str, source: str = "--driver") -> Scenario:
+    """``scenario`` with ``lead.human_model = name`` (an unknown name raises ``ConfigError``)."""
+    check_human_model(name, source)
     return dataclasses.replace(scenario, lead=dataclasses.replace(scenario.lead, human_model=name))

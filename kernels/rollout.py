@@ -49,15 +49,22 @@ class Plan:
 
 
 def _interp(Jk: np.ndarray, j: np.ndarray, xs: np.ndarray, xt: np.ndarray | None) -> np.ndarray:
-    """J[k] at velocity index ``j`` and continuous SoC / time index ``xs`` / ``xt`` (broadcast)."""
+    """J[k] at velocity index ``j`` and continuous SoC / time index ``xs`` / ``xt`` (broadcast).
+
+    Reads only the neighbour nodes, in float64 (J itself stays in the solver's precision: a
+    float64 copy of a short-term J costs more than the whole rollout)."""
     ns = Jk.shape[1]
     s1, s2, ws, oks = node_weights(xs, ns)
+
+    def at(*idx):
+        return np.asarray(Jk[idx], dtype=np.float64)
+
     if xt is None:
-        val = blend(Jk[j, s1], Jk[j, s2], ws)
+        val = blend(at(j, s1), at(j, s2), ws)
         ok = oks
     else:
         t1, t2, wt, okt = node_weights(xt, Jk.shape[2])
-        val = blend(blend(Jk[j, s1, t1], Jk[j, s1, t2], wt), blend(Jk[j, s2, t1], Jk[j, s2, t2], wt), ws)
+        val = blend(blend(at(j, s1, t1), at(j, s1, t2), wt), blend(at(j, s2, t1), at(j, s2, t2), wt), ws)
         ok = oks & okt
     return np.where(ok, val, np.inf)
 
@@ -72,7 +79,7 @@ def rollout(problem: LongTermProblem | ShortTermProblem, solution, v0_mps: float
     False and infinite costs.
     """
     short = isinstance(problem, ShortTermProblem)
-    J = np.asarray(solution.J, dtype=np.float64)
+    J = np.asarray(solution.J)
     v = np.asarray(problem.v_grid, dtype=np.float64)
     sg = np.asarray(problem.soc_grid, dtype=np.float64)
     nv, ns, n = v.size, sg.size, problem.n_stages

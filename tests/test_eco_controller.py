@@ -9,15 +9,17 @@ import numpy as np
 import pytest
 from eco_loop import run_loop  # noqa: E402
 
+from ecotai.control.planner_settings import PlannerSettings
+from ecotai.control.thresholds import Thresholds
+from ecotai.control.tracker import TrackerSettings
 from ecotai.controllers.base import LeadObs, Observation, SignalObs
 from ecotai.controllers.eco import EcoController, EcoSettings, check_scenario
 from ecotai.errors import EcotaiError
-from ecotai.mpc import MpcSettings
 from ecotai.problem import ProblemSettings
 from ecotai.scenario import Scenario, Segment, Signal, StopSign
 
 FAST = EcoSettings(problem=ProblemSettings(dv_mps=1.0, ns=5, nu=3, soc_halfspan=0.05),
-                   mpc=MpcSettings(horizon_stages=12, dt_grid_s=1.0, horizon_time_s=60.0))
+                   planner=PlannerSettings(horizon_stages=12, dt_grid_s=1.0, horizon_time_s=60.0))
 
 
 def mini(offset_s: float = 20.0) -> Scenario:
@@ -61,6 +63,7 @@ def test_hard_minimum_gap_triggers_the_fallback(vehicle):
     cmd = c.command(obs)
     assert cmd.fallback and cmd.target_speed_mps < 10.0
     assert c.fallbacks == 1 and "hard minimum" in c.events[0].reason
+    assert cmd.override == "safe_gap" and "hard minimum" in cmd.override_reason
 
 
 def test_history_is_10hz_from_1hz_observations(vehicle):
@@ -71,8 +74,8 @@ def test_history_is_10hz_from_1hz_observations(vehicle):
         obs = Observation(time_s=float(k), position_m=100.0 + 8 * k, speed_mps=8.0, accel_mps2=0.0,
                           soc=0.55, lead=LeadObs(40.0, vl, 1.0, 140.0 + 8 * k), signals=(sig,),
                           next_stop_sign_m=640.0, speed_limit_mps=13.4, grade=0.0)
-        c._update_history(obs)
-    h = np.asarray(c.history)
+        c.observe(obs)
+    h = np.asarray(c.forecaster.history.rows)
     assert h.shape == (11, 3)
     assert np.allclose(h[1:, 0], np.linspace(8.1, 9.0, 10))
     # distance from the lead's rear bumper to the next signal, 500 m when none is known
@@ -93,9 +96,14 @@ def test_infeasible_scenarios_are_rejected_before_simulating():
     with pytest.raises(EcotaiError, match="speed_limit"):
         check_scenario(dataclasses.replace(sc, segments=(Segment(0.0, 350.0, 0.0, 0.0),
                                                           Segment(350.0, 700.0, 15.0, 0.0))), FAST)
-    long_red = dataclasses.replace(sc, signals=(dataclasses.replace(sc.signals[0], cycle_s=120.0),))
-    with pytest.raises(EcotaiError, match="closed"):
+    long_red = dataclasses.replace(sc, signals=(dataclasses.replace(sc.signals[0], cycle_s=400.0,
+                                                                    red_s=369.0),))
+    with pytest.raises(EcotaiError, match=r"signals\[0\] is closed for 372 s.*max_horizon_time_s"):
         check_scenario(long_red, FAST)
+    # a major crossing: 150 s and 180 s cycles with 25 s of green are served
+    for cycle in (150.0, 180.0):
+        check_scenario(dataclasses.replace(sc, signals=(dataclasses.replace(
+            sc.signals[0], cycle_s=cycle, green_s=25.0, red_s=cycle - 28.0),)), FAST)
     short_green = dataclasses.replace(sc, signals=(dataclasses.replace(sc.signals[0], green_s=1.5,
                                                                        red_s=55.5),))
     with pytest.raises(EcotaiError, match="never"):
@@ -113,9 +121,11 @@ def test_stop_sign_dwell_depends_on_the_cross_traffic_observation(vehicle, cross
     """Standing at a stop line: 1 s when the cross street is seen clear, 5 s when not observed."""
     c = EcoController(predictor="cv", settings=FAST, vehicle=vehicle)
     c.reset(mini(), 0)
-    dwell = FAST.stop_dwell_blind_s if blind else FAST.stop_dwell_s
+    dwell = FAST.supervisor.stop_dwell_blind_s if blind else FAST.supervisor.stop_dwell_s
     targets = [(t, c.command(_at_stop(t, cross)).target_speed_mps) for t in np.arange(100.0, 107.0, 0.1)]
     held = [t for t, v in targets if v == 0.0]
+    cmd = c.command(_at_stop(107.0, True))  # cross traffic arrives: the rule names why
+    assert cmd.override == "stop_dwell" and "cross traffic" in cmd.override_reason and not cmd.fallback
     assert held[0] == pytest.approx(100.0) and held[-1] == pytest.approx(100.0 + dwell - 0.1, abs=1e-6)
     assert all(v > 0.0 for t, v in targets if t > 100.0 + dwell + 1e-6)
 
@@ -138,7 +148,7 @@ class _Creeping:
 
 
 def test_a_standing_lead_is_forecast_standing(vehicle):
-    st = dataclasses.replace(FAST, standing_lead_mps=0.5)
+    st = dataclasses.replace(FAST, thresholds=Thresholds(forecast_standing_lead_mps=0.5))
     c = EcoController(predictor="gru", settings=st, vehicle=vehicle, predictor_obj=_Creeping())
     c.reset(mini(), 0)
 
@@ -147,12 +157,52 @@ def test_a_standing_lead_is_forecast_standing(vehicle):
                            lead=LeadObs(gap_m=30.0, speed_mps=v_lead, accel_mps2=0.0, position_m=130.0),
                            signals=(), next_stop_sign_m=640.0, speed_limit_mps=13.4, grade=0.0)
 
-    assert np.all(c._forecast(obs(0.2)).pred_speed_mps == 0.0)
-    assert np.all(c._forecast(obs(3.0)).pred_speed_mps == 1.0)
-    off = EcoController(predictor="gru", settings=dataclasses.replace(FAST, standing_lead_mps=0.0),
-                        vehicle=vehicle, predictor_obj=_Creeping())
+    def filled(ctrl, v_lead):
+        for t in np.arange(0.0, 5.05, 0.1):  # Th = 5 s of history: the predictor is asked
+            ctrl.observe(dataclasses.replace(obs(v_lead), time_s=float(t)))
+        return ctrl.forecaster.forecast(obs(v_lead))
+
+    assert np.all(filled(c, 0.2).pred_speed_mps == 0.0)
+    assert np.all(filled(c, 3.0).pred_speed_mps == 1.0)
+    off = EcoController(predictor="gru", settings=dataclasses.replace(
+        FAST, thresholds=Thresholds(forecast_standing_lead_mps=0.0)), vehicle=vehicle, predictor_obj=_Creeping())
     off.reset(mini(), 0)
-    assert np.all(off._forecast(obs(0.2)).pred_speed_mps == 1.0)
+    assert np.all(filled(off, 0.2).pred_speed_mps == 1.0)
+
+
+def test_a_gap_in_the_radar_track_starts_a_new_history(vehicle, caplog):
+    """The lead leaves radar range and comes back: constant velocity until Th of the new track
+    is known, then the predictor on complete histories only — no 'missing samples' warning."""
+    seen = []
+
+    class _Spy:
+        def predict(self, history):
+            seen.append(np.asarray(history).copy())
+            return np.ones(100)
+
+    c = EcoController(predictor="gru", settings=FAST, vehicle=vehicle, predictor_obj=_Spy())
+    c.reset(mini(), 0)
+
+    def obs(t, lead=True):
+        ld = LeadObs(gap_m=30.0, speed_mps=6.0, accel_mps2=0.0, position_m=130.0) if lead else None
+        return Observation(time_s=t, position_m=100.0, speed_mps=5.0, accel_mps2=0.0, soc=0.55, lead=ld,
+                           signals=(), next_stop_sign_m=640.0, speed_limit_mps=13.4, grade=0.0)
+
+    for t in np.arange(0.0, 6.0, 0.1):
+        c.observe(obs(float(t)))
+    assert np.all(c.forecaster.forecast(obs(6.0)).pred_speed_mps == 1.0) and len(seen) == 1
+    c.observe(obs(6.1, lead=False))  # out of radar range
+    assert c.forecaster.forecast(obs(6.1, lead=False)) is None
+    for t in np.arange(6.2, 8.0, 0.1):
+        c.observe(obs(float(t)))
+    fc = c.forecaster.forecast(obs(8.0))
+    assert np.all(fc.pred_speed_mps == 6.0) and fc.pred_speed_mps.size == round(FAST.tp_s / 0.1)
+    assert len(seen) == 1  # the predictor was not given the short track
+    for t in np.arange(8.0, 11.5, 0.1):
+        c.observe(obs(float(t)))
+    assert np.all(c.forecaster.forecast(obs(11.5)).pred_speed_mps == 1.0)
+    assert len(seen) == 2 and seen[-1].shape == (50, 3) and np.isfinite(seen[-1]).all()
+    assert "missing" not in caplog.text
 
 
 def test_lead_signal_distance_is_from_the_map_within_the_leads_v2i_range(vehicle):
@@ -166,9 +216,9 @@ def test_lead_signal_distance_is_from_the_map_within_the_leads_v2i_range(vehicle
                            signals=(), next_stop_sign_m=640.0, speed_limit_mps=13.4, grade=0.0)
 
     # the ego's V2I list is empty here; the lead is 100 m before the signal at 350 m
-    assert c._lead_signal_dist(obs(50.0, 200.0)) == pytest.approx(100.0)
-    assert c._lead_signal_dist(obs(0.0, 20.0)) == 500.0  # 330 m away: beyond V2I range
-    assert c._lead_signal_dist(obs(300.0, 100.0)) == 500.0  # past the last signal
+    assert c.forecaster.lead_signal_dist(obs(50.0, 200.0)) == pytest.approx(100.0)
+    assert c.forecaster.lead_signal_dist(obs(0.0, 20.0)) == 500.0  # 330 m away: beyond V2I range
+    assert c.forecaster.lead_signal_dist(obs(300.0, 100.0)) == 500.0  # past the last signal
 
 
 class _Recording(EcoController):
@@ -198,14 +248,32 @@ def _replan_steps(settings, vehicle):
     return np.asarray(out)
 
 
+def test_launch_target_does_not_run_away_from_a_lagging_ego(vehicle):
+    """Standing at a green with the engine starting (the ego does not move yet): the target
+    rises at most rate_up_factor × a_max × call period above the measured speed (the first call
+    assumes the 1 s control period) and then holds while the ego stands."""
+    c = EcoController(predictor="cv", settings=FAST, vehicle=vehicle)
+    c.reset(mini(), 0)
+    sig = SignalObs("s1", 350.0, "G", 20.0, ((0.0, 28.0),))
+    up = FAST.tracker.rate_up_factor * FAST.problem.accel_max_mps2 * 1.0
+    out = []
+    for t in np.arange(10.0, 11.0, 0.1):
+        obs = Observation(time_s=float(t), position_m=100.0, speed_mps=0.0, accel_mps2=0.0, soc=0.55, lead=None,
+                          signals=(sig,), next_stop_sign_m=640.0, speed_limit_mps=13.4, grade=0.0)
+        out.append(c.command(obs).target_speed_mps)
+    assert 0.0 < out[0] <= up + 1e-9 and max(out) == out[0]
+
+
 def test_replans_do_not_step_the_target(vehicle):
     # lookahead 0.5 s at 10 Hz calls: a changed first-stage acceleration Δa steps the target by
     # Δa * 0.4 m/s in one 0.1 s call unless the step is faded out over replan_blend_s
     # (the plan's own speed as the target: the mean over target_window_s bends the target's
     # rate between re-plans too)
-    plain = dataclasses.replace(FAST, target_window_s=0.0)
+    # (the rate limit at rate_up_factor = 5 never binds here: only the fade shapes re-plans)
+    plain = dataclasses.replace(FAST, tracker=TrackerSettings(target_window_s=0.0, rate_up_factor=5.0))
     on = _replan_steps(plain, vehicle)
-    off = _replan_steps(dataclasses.replace(plain, replan_blend_s=0.0), vehicle)
+    off = _replan_steps(dataclasses.replace(plain, tracker=TrackerSettings(
+        target_window_s=0.0, rate_up_factor=5.0, replan_blend_s=0.0)), vehicle)
     assert len(on) > 20 and len(off) > 20
     assert off.max() > 0.2  # without the fade: a re-plan changes the commanded accel by > 2 m/s^2
     assert on.max() < 0.25 * off.max()
@@ -222,12 +290,14 @@ class _Seen:
         return np.ones(100)
 
 
-def test_a_new_radar_target_starts_a_new_history(vehicle):
-    """LeadObs.vehicle_id changes (a car turned in): the history restarts and the predictor gets the
-    short history (its constant-velocity fallback) until Th is filled; the same car never resets it."""
+def test_a_new_radar_target_starts_a_new_history():
+    """LeadObs.vehicle_id changes (a car turned in): the history restarts and the forecast is
+    constant velocity until Th is filled (the predictor is not called); the same car never resets it."""
+    from ecotai.control.forecast import Forecaster
+
     seen = _Seen()
-    c = EcoController(predictor="gru", settings=FAST, vehicle=vehicle, predictor_obj=seen)
-    c.reset(mini(), 0)
+    n_hist, n_pred = 50, 100
+    f = Forecaster(seen, n_hist, n_pred, standing_mps=0.5, route_signals_m=(), v2i_range_m=500.0)
 
     def obs(t, vid):
         return Observation(time_s=t, position_m=100.0, speed_mps=8.0, accel_mps2=0.0, soc=0.55,
@@ -236,15 +306,15 @@ def test_a_new_radar_target_starts_a_new_history(vehicle):
                            signals=(), next_stop_sign_m=640.0, speed_limit_mps=13.4, grade=0.0)
 
     for k in range(60):
-        c._update_history(obs(0.1 * k, "lead"))
-    c._forecast(obs(6.0, "lead"))
-    assert len(c.history) == c.n_hist and seen.rows[-1] == c.n_hist
+        f.observe(obs(0.1 * k, "lead"))
+    f.forecast(obs(6.0, "lead"))
+    assert len(f.history.rows) == n_hist and seen.rows[-1] == n_hist
     n_calls = len(seen.rows)
-    c._update_history(obs(6.1, "x_cross.3"))
-    f = c._forecast(obs(6.1, "x_cross.3"))
-    assert len(c.history) == 1 and len(seen.rows) == n_calls  # constant velocity, not the GRU-ED
-    assert np.all(f.pred_speed_mps == 8.0) and len(f.pred_speed_mps) == round(FAST.tp_s / 0.1)
-    for k in range(2, 2 + c.n_hist):
-        c._update_history(obs(6.0 + 0.1 * k, "x_cross.3"))
-    c._forecast(obs(6.0 + 0.1 * (1 + c.n_hist), "x_cross.3"))
-    assert seen.rows[-1] == c.n_hist
+    f.observe(obs(6.1, "x_cross.3"))
+    fc = f.forecast(obs(6.1, "x_cross.3"))
+    assert len(f.history.rows) == 1 and len(seen.rows) == n_calls  # constant velocity, not the GRU-ED
+    assert np.all(fc.pred_speed_mps == 8.0) and len(fc.pred_speed_mps) == n_pred
+    for k in range(2, 2 + n_hist):
+        f.observe(obs(6.0 + 0.1 * k, "x_cross.3"))
+    f.forecast(obs(6.0 + 0.1 * (1 + n_hist), "x_cross.3"))
+    assert seen.rows[-1] == n_hist

@@ -8,9 +8,8 @@ import numpy as np
 import pytest
 from ecotai.kernels import init_backend, reference, solve_longterm, solve_shortterm
 from ecotai.kernels.archive import load_shortterm
+from ecotai.kernels.rollout import rollout
 from ecotai.kernels.synthetic import random_longterm, random_shortterm
-
-from ecotai.mpc_rollout import rollout
 
 pytestmark = pytest.mark.gpu
 
@@ -51,13 +50,14 @@ def test_cuda_reach_plans_equal_full(cuda, path):
     """The reachable-set sweep on the GPU ("point" kernel over the work lists) gives the full
     GPU sweep's plan on the real route19 problems, and J equal on the reach nodes."""
     p, ex = load_shortterm(path)
-    i0, soc0, bsg = int(ex["i0"]), float(ex["soc0"]), ex["stage_bsg_nm"]
+    i0, soc0 = int(ex["i0"]), float(ex["soc0"])
+    start = (float(p.v_grid[i0]), soc0, 0.0)
     full = solve_shortterm(p)
-    red = solve_shortterm(p, start=(float(p.v_grid[i0]), soc0, 0.0))
+    red = solve_shortterm(p, start=start)
     assert red.backend == "cuda" and red.states_swept < full.states_swept
     m = red.reach.mask(len(p.t_grid))[:, :, None, :]
     np.testing.assert_array_equal(red.J, np.where(m, full.J, np.inf))
-    a, b = rollout(p, full.J, i0, soc0, 0.0, bsg), rollout(p, red.J, i0, soc0, 0.0, bsg)
-    assert a["feasible"] == b["feasible"]
-    for key in ("speed_mps", "soc", "time_s", "bsg_nm"):
-        np.testing.assert_array_equal(a[key], b[key])
+    a, b = rollout(p, full, *start), rollout(p, red, *start)
+    np.testing.assert_array_equal(a.feasible, b.feasible)
+    for key in ("speed_mps", "soc", "time_s", "offset", "bsg_level"):
+        np.testing.assert_array_equal(getattr(a, key), getattr(b, key))

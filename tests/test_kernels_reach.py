@@ -21,7 +21,6 @@ from ecotai.kernels.synthetic import random_shortterm
 from test_kernels_behaviour import _brute_shortterm, _tiny_shortterm
 
 from ecotai.errors import ConfigError
-from ecotai.mpc_rollout import rollout as mpc_rollout
 
 DATA = Path(__file__).parent / "data"
 REAL = sorted(DATA.glob("route19_shortterm_*.npz"))
@@ -96,22 +95,18 @@ def test_reach_brute_force_on_tiny_problems(seed):
 @pytest.mark.parametrize("path", REAL, ids=[p.stem for p in REAL])
 def test_reach_plans_equal_full_on_route19_problems(path):
     p, ex = load_shortterm(path)
-    i0, soc0, bsg = int(ex["i0"]), float(ex["soc0"]), ex["stage_bsg_nm"]
+    i0, soc0 = int(ex["i0"]), float(ex["soc0"])
     start = (float(p.v_grid[i0]), soc0, 0.0)
     for kernel in ("slab", "rows", "point"):
         full = solve_shortterm(p, kernel=kernel)
         red = solve_shortterm(p, kernel=kernel, start=start)
         assert red.states_swept < full.states_swept
-        a = mpc_rollout(p, full.J, i0, soc0, 0.0, bsg)
-        b = mpc_rollout(p, red.J, i0, soc0, 0.0, bsg)
-        assert a["feasible"] == b["feasible"]
-        assert b["cost"] == pytest.approx(a["cost"], rel=1e-6)
-        for key in ("speed_mps", "soc", "time_s", "depart_s", "bsg_nm"):
-            np.testing.assert_array_equal(b[key], a[key])
         pa, pb = rollout(p, full, *start), rollout(p, red, *start)
+        np.testing.assert_array_equal(pb.feasible, pa.feasible)
+        assert pb.cost == pytest.approx(pa.cost, rel=1e-6)
         assert pb.expected_cost == pytest.approx(pa.expected_cost, rel=1e-6)
-        np.testing.assert_array_equal(pb.offset[:1], pa.offset[:1])
-        np.testing.assert_array_equal(pb.bsg_level[:1], pa.bsg_level[:1])
+        for key in ("speed_mps", "soc", "time_s", "wait_s", "offset", "bsg_level"):
+            np.testing.assert_array_equal(getattr(pb, key), getattr(pa, key))
     ref = reference.solve_shortterm(p, start=start)
     assert rollout(p, ref, *start).expected_cost == pytest.approx(pa.expected_cost, rel=1e-6)
 
