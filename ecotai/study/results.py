@@ -28,7 +28,9 @@ CSV = "trips.csv"
 FIRST = ("key", "scenario", "departure", "seed", "driver", "controller", "predictor", "status")
 
 
-def _scalar(v: Any) -> Any:
+def table_value(v: Any) -> Any:
+    """A summary value as the results table holds it: dicts and lists as sorted JSON text (the
+    ``overrides`` counts), NumPy scalars as Python ones, non-finite floats as None."""
     if isinstance(v, (dict, list, tuple)):
         return json.dumps(v, sort_keys=True)
     if hasattr(v, "item"):  # NumPy scalar
@@ -75,7 +77,7 @@ class ResultsStore:
 
     def add(self, row: dict[str, Any]) -> None:
         """Add (or replace) one trip's row and rewrite both files."""
-        self.rows[row["key"]] = {k: _scalar(v) for k, v in row.items()}
+        self.rows[row["key"]] = {k: table_value(v) for k, v in row.items()}
         self.write()
 
     def columns(self) -> list[str]:

@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from ecotai.study.results import table_value
 from ecotai.study.spec import Trip, build_controller
 
 COORDINATES = ("scenario", "departure", "seed", "driver", "controller", "predictor")
@@ -79,4 +80,4 @@ def run_trip(trip: Trip, settings_hash: str, version: str, wall_limit_s: float =
     except Exception as exc:  # noqa: BLE001 - a failed trip is recorded and the study goes on
         row["status"] = f"error: {type(exc).__name__}: {' '.join(str(exc).split())}"
     row["wall_s"] = time.monotonic() - t0
-    return row
+    return {k: table_value(v) for k, v in row.items()}  # the values the table stores and reads back
