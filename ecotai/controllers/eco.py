@@ -28,7 +28,6 @@ from ecotai.control.supervisor import NO_PLAN, SAFE_GAP, Supervisor, SupervisorS
 from ecotai.control.thresholds import Thresholds
 from ecotai.control.tracker import Tracker, TrackerSettings
 from ecotai.errors import EcotaiError
-from ecotai.scenario import MPH
 from ecotai.longterm import LongTermPlan, plan_longterm
 from ecotai.problem import (
     ProblemSettings,
@@ -38,6 +37,7 @@ from ecotai.problem import (
     vehicle_stage_model,
     vehicle_standstill_model,
 )
+from ecotai.scenario import MPH
 
 PREDICTORS = ("cv", "ca", "gru", "oracle")
 
