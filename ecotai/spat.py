@@ -22,7 +22,9 @@ _EPS = 1e-9
 def cycle_position(signal: Signal, t_s: float) -> float:
     """Time since the start of the current cycle (its green onset) [s]."""
     c = (t_s - signal.offset_s) % signal.cycle_s
-    if signal.cycle_s - c < _EPS:  # float noise just below a cycle boundary
+    # within _EPS of the next cycle's start counts as reached (as every boundary here); the
+    # modulo's own rounding (a few ulp of cycle_s) must not move a time exactly _EPS early out
+    if signal.cycle_s - c <= _EPS + 64 * math.ulp(signal.cycle_s):
         c = 0.0
     return c
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from ecotai import spat
@@ -39,6 +39,7 @@ def test_green_windows_clipped_and_spaced():
 
 @settings(max_examples=200, deadline=None)
 @given(t=st.floats(min_value=-500.0, max_value=5000.0), off=st.floats(min_value=0.0, max_value=200.0))
+@example(t=-1e-9, off=0.0)  # the modulo's rounding put this exactly-_EPS-early time in the red
 def test_state_matches_windows(t, off):
     sig = Signal(id="s", position_m=1.0, cycle_s=80.0, green_s=35.0, yellow_s=3.0, offset_s=round(off, 1))
     c = cycle_position(sig, t)
