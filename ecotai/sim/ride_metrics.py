@@ -37,9 +37,10 @@ import numpy as np
 
 from ecotai import spat
 from ecotai.config import param
+from ecotai.control.supervisor import EMERGENCIES
 
-#: Supervisor rules that may exceed the comfort bounds (``ecotai.control.supervisor.EMERGENCIES``).
-EMERGENCY_RULES: tuple[str, ...] = ("safe_gap", "no_plan")
+#: Supervisor rules that may exceed the comfort bounds (the supervisor's emergencies).
+EMERGENCY_RULES: tuple[str, ...] = EMERGENCIES
 
 
 @dataclass(frozen=True)
