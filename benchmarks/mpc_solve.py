@@ -218,7 +218,7 @@ def run_impl(impl: str, folder: Path, count: int) -> dict:
                               "p95_ms": round(float(np.percentile(ms[mode], 95)), 2),
                               "states_swept": int(statistics.median(states[mode])),
                               "states_swept_total": int(sum(states[mode]))}
-    same = [all(np.array_equal(getattr(a, k), getattr(b, k)) for k in PLAN_KEYS)
+    same = [all(np.array_equal(getattr(a, k), getattr(b, k), equal_nan=True) for k in PLAN_KEYS)
             for a, b in zip(plans["full"], plans["reach"], strict=True)]
     out["plans_identical"] = bool(all(same))
     out["plans_differing"] = int(len(same) - sum(same))
