@@ -140,6 +140,21 @@ def test_stop_sign_yields_while_cross_traffic_has_the_right_of_way(vehicle):
     assert out[-1] > 0.0
 
 
+def test_stop_sign_yields_while_short_of_the_line_after_moving_off(vehicle):
+    """The dwell is over and the ego has crept 0.5 m and more towards the line (640 m) when cross
+    traffic appears: it yields until its front passes the line, not only where it first stood
+    (suite/stop_signs_only met two cross cars that way)."""
+    c = EcoController(predictor="cv", settings=FAST, vehicle=vehicle)
+    c.reset(mini(), 0)
+    for t in np.arange(100.0, 102.0, 0.1):  # served at 638 m, dwell over
+        c.command(_at_stop(t, False))
+    for x in (638.6, 639.2, 639.9):
+        cmd = c.command(_at_stop(102.0 + (x - 638.0), True, v=0.8, x=x))
+        assert cmd.target_speed_mps == 0.0 and cmd.override == "stop_dwell", x
+    past = c.command(_at_stop(105.0, True, v=2.0, x=640.6))  # in the junction: clear it, never stop there
+    assert past.target_speed_mps > 0.0
+
+
 class _Creeping:
     """A predictor that always forecasts 1 m/s (like the GRU-ED's average start-up)."""
 

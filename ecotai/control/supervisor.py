@@ -92,6 +92,9 @@ class Supervisor:
         self.served: set[float] = set()
         self.hold_until = -math.inf
         self.stop_x = -math.inf
+        """Where the ego stood when it served the last stop sign [m]."""
+        self.stop_line_m = -math.inf
+        """That stop sign's line: cross traffic is yielded to until the ego's front passes it [m]."""
         self.events: list[OverrideEvent] = []
         self.in_fallback = False
 
@@ -115,6 +118,7 @@ class Supervisor:
             blind = obs.stop_cross_traffic is None
             self.hold_until = obs.time_s + (self.settings.stop_dwell_blind_s if blind else self.settings.stop_dwell_s)
             self.stop_x = obs.position_m
+            self.stop_line_m = pend
         for s in self.stop_signs_m:  # stop signs already behind the ego are served by definition
             if s < obs.position_m - 1.0:
                 self.served.add(s)
@@ -152,10 +156,11 @@ class Supervisor:
                     target = cap
                     if rule is None:
                         rule, reason = STOP_APPROACH, f"stop sign at {pend:.1f} m, {d:.1f} m to the stop point"
-        if (obs.stop_cross_traffic and obs.position_m < self.stop_x + 0.5
+        if (obs.stop_cross_traffic and obs.position_m < self.stop_line_m
                 and obs.time_s >= self.hold_until - 1e-9):
-            self.hold_until = obs.time_s + hold_s  # still standing at the line: yield to cross traffic
+            # not yet past the line (standing, or creeping up to it after the dwell): yield
+            self.hold_until = obs.time_s + hold_s
         if obs.time_s < self.hold_until - 1e-9 and emergency is None:
             why = "cross traffic has the right of way" if obs.stop_cross_traffic else "dwell"
-            target, bsg, rule, reason = 0.0, None, STOP_DWELL, f"stop sign at {self.stop_x:.1f} m: {why}"
+            target, bsg, rule, reason = 0.0, None, STOP_DWELL, f"stop sign at {self.stop_line_m:.1f} m: {why}"
         return Supervised(float(target), bsg, rule, reason)
