@@ -76,52 +76,20 @@ def solve_longterm(p: LongTermProblem, dtype=np.float64, stages: int | None = No
 
 
 def shortterm_move(p: ShortTermProblem, k: int, j_next: np.ndarray, dtype=np.float64):
-    """Best move out of boundary k for every (i, s, t), ignoring windows, lead and waiting."""
+    """Best move out of boundary k for every (i, s, t), ignoring windows, lead and waiting:
+    ``shortterm_move_nodes`` on every (i, t) node, shaped (nv, ns, nt)."""
     nv, ns, nt = j_next.shape
-    _, _, no, nu = np.shape(p.stage_cost)
-    prof = int(p.stage_profile[k])
-    vmax_k, vmax_k1 = int(p.v_max_index[k]), int(p.v_max_index[k + 1])
-    ds = (p.soc_grid[-1] - p.soc_grid[0]) / (ns - 1)
-    dtg = (p.t_grid[-1] - p.t_grid[0]) / (nt - 1)
-    i = np.arange(nv)
-    s = np.arange(ns)
-    t = np.arange(nt)
-    best = np.full((nv, ns, nt), np.inf, dtype=dtype)
-    arg = np.full((nv, ns, nt), POLICY_INFEASIBLE, dtype=np.int32)
-    for o in range(no):
-        j = i + int(p.offset_min) + o
-        j_ok = (j >= 0) & (j <= vmax_k1) & (i <= vmax_k)
-        jc = np.clip(j, 0, nv - 1)[:, None, None]
-        dt = np.asarray(p.stage_dt[prof, :, o], dtype=np.float64)
-        tl, tl2, tw, _, _ = index_weights(np.where(np.isfinite(dt), dt / dtg, np.nan), nt)
-        t1, t2 = t[None, :] + tl[:, None], t[None, :] + tl2[:, None]  # (nv, nt)
-        t_ok = (t1 >= 0) & (t2 <= nt - 1) & np.isfinite(dt)[:, None]
-        t1c, t2c = np.clip(t1, 0, nt - 1)[:, None, :], np.clip(t2, 0, nt - 1)[:, None, :]
-        tw = tw.astype(dtype)[:, None, None]
-        for u in range(nu):
-            c = np.asarray(p.stage_cost[prof, :, o, u], dtype=dtype)
-            dsoc = np.asarray(p.stage_dsoc[prof, :, o, u], dtype=np.float64)
-            sl, sl2, sw, _, _ = index_weights(np.where(np.isfinite(c), dsoc / ds, np.nan), ns)
-            s1, s2 = s[None, :] + sl[:, None], s[None, :] + sl2[:, None]  # (nv, ns)
-            s_ok = (s1 >= 0) & (s2 <= ns - 1)
-            s1c, s2c = np.clip(s1, 0, ns - 1)[:, :, None], np.clip(s2, 0, ns - 1)[:, :, None]
-            lo_s = blend(j_next[jc, s1c, t1c], j_next[jc, s1c, t2c], tw)
-            hi_s = blend(j_next[jc, s2c, t1c], j_next[jc, s2c, t2c], tw)
-            val = c[:, None, None] + blend(lo_s, hi_s, sw.astype(dtype)[:, None, None])
-            ok = (j_ok & np.isfinite(c))[:, None, None] & s_ok[:, :, None] & t_ok[:, None, :]
-            val = np.where(ok, val, np.inf)
-            better = val < best
-            best = np.where(better, val, best)
-            arg = np.where(better, o * nu + u, arg)
-    return best, arg
+    ii, tt = np.meshgrid(np.arange(nv), np.arange(nt), indexing="ij")
+    best, arg = shortterm_move_nodes(p, k, j_next, ii.ravel(), tt.ravel(), dtype)
+    return (np.ascontiguousarray(best.reshape(nv, nt, ns).transpose(0, 2, 1)),
+            np.ascontiguousarray(arg.reshape(nv, nt, ns).transpose(0, 2, 1)))
 
 
 def shortterm_move_nodes(p: ShortTermProblem, k: int, j_next: np.ndarray, ii: np.ndarray, tt: np.ndarray,
                          dtype=np.float64):
     """Best move out of boundary k at the nodes (ii[m], s, tt[m]) only, shape (M, ns).
 
-    The same arithmetic as ``shortterm_move``, evaluated on a node list (the
-    reachable set) instead of the whole grid.
+    ``shortterm_move`` evaluates it on every node; the reach sweep on its node list.
     """
     nv, ns, nt = j_next.shape
     _, _, no, nu = np.shape(p.stage_cost)
