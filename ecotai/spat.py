@@ -30,7 +30,11 @@ def cycle_position(signal: Signal, t_s: float) -> float:
 
 
 def _runs(signal: Signal) -> list[tuple[float, float, str]]:
-    """The program as (start_s, end_s, state) in cycle time, equal neighbours merged."""
+    """The program as (start_s, end_s, state) in cycle time, equal neighbours merged; a
+    fixed-time signal is the program green -> yellow -> red."""
+    if not signal.phases:
+        g, y = signal.green_s, signal.green_s + signal.yellow_s
+        return [(0.0, g, "G"), (g, y, "Y"), (y, signal.cycle_s, "R")]
     out: list[tuple[float, float, str]] = []
     t = 0.0
     for p in signal.phases:
@@ -43,10 +47,11 @@ def _runs(signal: Signal) -> list[tuple[float, float, str]]:
 
 
 def _phase_state(signal: Signal, c: float) -> str:
-    for _a, b, state in _runs(signal):
+    runs = _runs(signal)
+    for _a, b, state in runs:
         if c < b:
             return state
-    return signal.phases[-1].state
+    return runs[-1][2]
 
 
 def _phase_switch(signal: Signal, c: float) -> float:
@@ -63,25 +68,12 @@ def _phase_switch(signal: Signal, c: float) -> float:
 
 def signal_state(signal: Signal, t_s: float) -> str:
     """State for the route's direction at time ``t_s``: ``"G"``, ``"Y"`` or ``"R"``."""
-    if signal.phases:
-        return _phase_state(signal, cycle_position(signal, t_s) + _EPS)
-    c = cycle_position(signal, t_s) + _EPS
-    if c < signal.green_s:
-        return "G"
-    if c < signal.green_s + signal.yellow_s:
-        return "Y"
-    return "R"
+    return _phase_state(signal, cycle_position(signal, t_s) + _EPS)
 
 
 def time_to_switch(signal: Signal, t_s: float) -> float:
     """Time until the state for the route's direction next changes [s] (> 0; inf when it never does)."""
-    c = cycle_position(signal, t_s)
-    if signal.phases:
-        return _phase_switch(signal, c)
-    for edge in (signal.green_s, signal.green_s + signal.yellow_s, signal.cycle_s):
-        if c + _EPS < edge:
-            return edge - c
-    return signal.cycle_s - c  # pragma: no cover - unreachable (c < cycle_s)
+    return _phase_switch(signal, cycle_position(signal, t_s))
 
 
 def green_windows(
@@ -95,24 +87,11 @@ def green_windows(
     """
     if t_to_s <= t_from_s:
         return []
-    if signal.phases:
-        return _phase_windows(signal, t_from_s, t_to_s, include_yellow)
-    length = signal.green_s + (signal.yellow_s if include_yellow else 0.0)
-    k = math.floor((t_from_s - signal.offset_s) / signal.cycle_s) - 1
-    out: list[tuple[float, float]] = []
-    while True:
-        start = signal.offset_s + k * signal.cycle_s
-        if start >= t_to_s - _EPS:
-            break
-        end = start + length
-        if end > t_from_s + _EPS:
-            out.append((max(start, t_from_s), min(end, t_to_s)))
-        k += 1
-    return out
+    return _phase_windows(signal, t_from_s, t_to_s, include_yellow)
 
 
 def _phase_windows(signal: Signal, t_from_s: float, t_to_s: float, include_yellow: bool) -> list[tuple[float, float]]:
-    """``green_windows`` of a multi-phase program: every green (or green + yellow) run of every cycle."""
+    """``green_windows`` of the program: every green (or green + yellow) run of every cycle."""
     ok = ("G", "Y") if include_yellow else ("G",)
     rel: list[list[float]] = []
     for a, b, state in _runs(signal):
