@@ -360,3 +360,54 @@ def test_first_stage_moves_beyond_the_true_comfort_bounds_pay_the_slack_cost(mpc
     assert beyond.any() and (fin & within[:, None]).any()
     np.testing.assert_allclose(priced[beyond] - row.cost[beyond], MS.slack_cost)
     np.testing.assert_array_equal(priced[fin & within[:, None]], row.cost[fin & within[:, None]])
+
+
+def test_a_lead_that_drives_off_does_not_hold_a_standing_ego(mpc):
+    """Standing at 100 m, 25 m behind a lead: a lead forecast to stand holds the ego (it may wait
+    at its start); one forecast to drive off at 2 m/s² does not (``StandingRules.free_start``
+    on the forecast: a launch now keeps the safe gap; the present-rear rule held it), and the
+    plan drives off at once."""
+    t = np.arange(1, 601) * 0.1
+    standing = LeadForecast(position_m=125.0, speed_mps=0.0, pred_speed_mps=np.zeros(600))
+    leaving = LeadForecast(position_m=125.0, speed_mps=1.0, pred_speed_mps=np.clip(1.0 + 2.0 * t, 0.0, 14.0))
+    rules = mpc.standing
+    for lead, held in ((standing, True), (leaving, False)):
+        b = mpc.build(50.0, 100.0, 0.0, 0.55, [], lead, ())
+        lead_at = (b.lead_time_s - 50.0, b.lead_position_m)
+        assert rules.launch_blocked(100.0, *lead_at) is held
+        assert rules.free_start(100.0, 50.0, [], lead, (), lead_at=lead_at) is not held
+        assert np.isinf(b.problem.wait_cost_at(0)) is not held
+    assert 100.0 >= rules.lead_reach_m(125.0, float(np.max(mpc.lt.route_grid.limit_cap_mps)))
+    plan = _dp(mpc.plan(50.0, 100.0, 0.0, 0.55, [], leaving))
+    assert plan.depart_s[0] == pytest.approx(plan.time_s[0])  # no wait at the start
+    assert plan.speed_at(53.0) > 1.0
+
+
+def test_a_slow_roll_just_short_of_a_boundary_starts_the_plan_at_its_earliest_arrival(mpc):
+    """Rolling at 0.3 m/s 2 m short of a boundary (closer than ``min_first_stage_m``): the plan
+    starts there at the earliest arrival at the comfort acceleration (~1.5 s), not at
+    distance / speed (~6.7 s), which made the ego crawl at its roll speed."""
+    pos = mpc.lt.route_grid.boundary_position_m
+    x = float(pos[10]) - 2.0
+    b = mpc.build(50.0, x, 0.3, 0.55, [], None, ())
+    a = PS.accel_max_mps2
+    assert b.t_offset_s == pytest.approx((np.sqrt(0.09 + 2 * a * 2.0) - 0.3) / a)
+    assert b.t_offset_s < 2.0 / 0.3 / 3
+    fast = mpc.build(50.0, x, 12.0, 0.55, [], None, ())
+    assert fast.t_offset_s == pytest.approx(2.0 / 12.0, rel=0.02)  # at speed: about distance / speed
+
+
+def test_the_boundary_just_ahead_of_an_ego_rolling_at_the_floor_is_free(mpc):
+    """4.5 m short of a boundary (less than a launch to the floor speed at the comfort
+    acceleration): from standstill it is not free (the floor would leave no plan), rolling at
+    the floor speed it is — the launch rule let the DP stop there and crawl off again."""
+    rules = mpc.standing
+    pos = mpc.lt.route_grid.boundary_position_m
+    x = float(pos[10]) - 4.5
+    assert 4.5 < rules.floor_mps ** 2 / (2 * PS.accel_max_mps2)
+    b = mpc.build(0.0, x, rules.floor_mps, 0.55, [], None, ())
+    bp, glob = b.problem.boundary_position_m, b.k_global
+    assert bp[1] == pytest.approx(pos[10])
+    assert not rules.free_boundaries(bp, glob, None, end_fixed=False, v0_mps=0.0)[1]
+    rolling = rules.free_boundaries(bp, glob, None, end_fixed=False, v0_mps=rules.floor_mps)
+    assert rolling[1] and not rolling[0]

@@ -411,3 +411,58 @@ def test_a_long_red_that_no_trip_meets_is_accepted():
     check_scenario(dataclasses.replace(sc, signals=(sig,), max_trip_s=1800.0), FAST)
     with pytest.raises(EcotaiError, match=r"signals\[0\] is closed for \d{4,} s at a time during the trips"):
         check_scenario(dataclasses.replace(sc, signals=(sig,), max_trip_s=20000.0), FAST)
+
+
+def test_a_replan_to_a_stop_does_not_brake_the_target_beyond_the_comfort_bound():
+    """A re-plan from a cruise at 15 m/s to a stop at the comfort deceleration (2 m/s²): the
+    bumpless fade adds the step it removes to the plan's own deceleration, and the rate limit
+    keeps the target's fall at the comfort bound (it fell at up to 4 m/s² with factor 2); a
+    plan that itself brakes harder than the bound is followed at its own rate."""
+    from ecotai.control.plan import PlanMode, PlanResult, Trajectory
+    from ecotai.control.tracker import Tracker, TrackerSettings
+
+    def stop_plan(t0, v0, decel):
+        t = t0 + np.linspace(0.0, v0 / decel, 30)
+        v = np.maximum(v0 - decel * (t - t0), 0.0)
+        x = 100.0 + v0 * (t - t0) - 0.5 * decel * (t - t0) ** 2
+        return PlanResult(PlanMode.DP, Trajectory(position_m=x, time_s=t, depart_s=t, speed_mps=v,
+                                                  soc=np.full(30, 0.55), bsg_torque_nm=None))
+
+    for decel, bound in ((2.0, 2.0), (2.6, 2.6)):
+        tr = Tracker(TrackerSettings(), accel_max_mps2=1.5, decel_max_mps2=2.0, standing_mps=0.3)
+        cruise = PlanResult(PlanMode.DP, Trajectory(
+            position_m=np.array([0.0, 600.0]), time_s=np.array([0.0, 40.0]), depart_s=np.array([0.0, 40.0]),
+            speed_mps=np.array([15.0, 15.0]), soc=np.full(2, 0.55), bsg_torque_nm=None))
+        targets, res = [], cruise
+        for k in range(60):
+            t = 0.1 * k
+            if k == 20:
+                res = stop_plan(t, 15.0, decel)
+            obs = types.SimpleNamespace(time_s=t, speed_mps=targets[-1] if targets else 15.0)
+            target, _ = tr.track(res, obs, 0.1, replanned=k == 20)
+            targets.append(tr.limit(target, obs, 0.1, emergency=False))
+        fall = -np.diff(targets) / 0.1
+        assert fall.max() <= bound + 1e-6
+        assert fall.max() >= 0.95 * decel  # and the target does brake at the plan's rate
+
+
+def test_a_sail_target_follows_the_coast_down_not_the_plan():
+    """While the command is a sail the target is at most the measured speed: the plan's sail
+    stage (a window mean above the coast-down) would otherwise build a speed error that the PI
+    driver closed at up to 1.8 m/s² once the engine was back. Under an engine stage of the same
+    plan the plan's speed is the target again."""
+    from ecotai.control.plan import PlanMode, PlanResult, Trajectory
+    from ecotai.control.tracker import Tracker, TrackerSettings
+    from ecotai.problem import SAIL_NM
+
+    t = np.array([0.0, 8.0, 16.0])
+    traj = Trajectory(position_m=np.array([0.0, 78.0, 158.0]), time_s=t, depart_s=t,
+                      speed_mps=np.array([10.0, 9.5, 10.5]), soc=np.full(3, 0.55),
+                      bsg_torque_nm=np.array([SAIL_NM, 0.0, 0.0]))
+    res = PlanResult(PlanMode.DP, traj)
+    tr = Tracker(TrackerSettings(), accel_max_mps2=1.5, decel_max_mps2=2.0, standing_mps=0.3)
+    target, bsg = tr.track(res, types.SimpleNamespace(time_s=1.0, speed_mps=9.2), 0.1, False)
+    assert np.isnan(bsg) and target == pytest.approx(9.2)
+    assert traj.mean_speed(-0.5, 3.5) > 9.2  # what the target was
+    target, bsg = tr.track(res, types.SimpleNamespace(time_s=9.0, speed_mps=9.2), 0.1, False)
+    assert bsg == 0.0 and target > 9.5

@@ -113,6 +113,16 @@ class Planner:
         ps, v = self.settings, max(v_limit_mps, self.lt.grids.dv)
         return length_m / v + v / (2 * ps.accel_max_mps2) + v / (2 * ps.decel_max_mps2)
 
+    def snap_time_s(self, distance_m: float, v_mps: float) -> float:
+        """Time at which a first stage too short to plan (``min_first_stage_m``) is taken to
+        reach the boundary ahead: the earliest arrival from ``v_mps`` at the comfort
+        acceleration [s]. Why not distance / speed: from a roll at 0.3 m/s 2 m short of a
+        boundary that put the plan's start ~7 s ahead, and the ego crept at its roll speed
+        behind a lead that had left (an earlier start is never less safe: the plan may wait
+        there, and the lead constraint only tightens)."""
+        a, v = self.settings.accel_max_mps2, max(v_mps, 0.0)
+        return (math.sqrt(v * v + 2.0 * a * max(distance_m, 0.0)) - v) / a
+
     def time_span_s(self, signals: list[SignalInfo], now_s: float, length_m: float,
                     v_limit_mps: float) -> float:
         """Span of the time grid for this solve: the longest closed phase of the signals in range
@@ -175,7 +185,7 @@ class Planner:
             return PlanMode.KINEMATIC_STOP
         # snap to the boundary ahead when it is too close for a first stage
         if pos[k1] - x_m < ms.min_first_stage_m:
-            t_off = 0.0 if standing else (pos[k1] - x_m) / max(v_mps, 0.1)
+            t_off = 0.0 if standing else self.snap_time_s(pos[k1] - x_m, v_mps)
             if k1 == Ng:
                 return PlanMode.END
             starts_at_boundary = True
@@ -258,7 +268,8 @@ class Planner:
         # waiting: nowhere free, and not at the start when the ego stands where nothing explains it
         wait = np.full(N + 1, (self._wait_blocked if blocked else self.wait_cost) + self._wait_price(int(glob[-1]), soc0))
         wait[free] = np.inf
-        if floor and v0 == 0.0 and self.standing.free_start(x_m, now_s, signals, lead, served_stops):
+        if floor and v0 == 0.0 and self.standing.free_start(
+                x_m, now_s, signals, lead, served_stops, lead_at=None if lead is None else (lt_abs - now_s, lp)):
             wait[0] = np.inf
 
         prob = ShortTermProblem(

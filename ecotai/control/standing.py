@@ -39,12 +39,17 @@ class StandingRules:
         self.floor_mps = float(g.v_grid[np.argmax(~self.unfree_speed)]) if floor > 0 else 0.0
 
     def free_start(self, x_m: float, now_s: float, signals: list[SignalInfo], lead: LeadForecast | None,
-                    served_stops: tuple[int, ...]) -> bool:
+                    served_stops: tuple[int, ...],
+                    lead_at: tuple[np.ndarray, np.ndarray] | None = None) -> bool:
         """The ego stands where nothing explains standing (it then may not wait there): no
         unserved stop sign and no signal that is not green now within one stage and the
-        set-back ahead, and short of where the lead could constrain it (the rule of
-        ``free_boundaries`` at its present rear). Why: start-stop burns no fuel at standstill,
-        so the stage cost barely separates standing at a green from standing at the next red."""
+        set-back ahead, and the lead does not hold it. With the lead's forecast ``lead_at = (time
+        from now [s], rear [m])`` the lead holds it when a launch now (``launch_blocked``)
+        would come closer to the forecast rear than the safe gap; without it, when the ego is
+        past where the lead's present rear could constrain it (the rule of ``free_boundaries``).
+        Why: start-stop burns no fuel at standstill, so the stage cost barely separates
+        standing at a green from standing at the next red — behind a lead that drives off the
+        DP waited up to 20 s for the next signal's green."""
         rg, ps, ms = self.lt.route_grid, self.settings, self.mpc
         if not self.unfree_speed.any():
             return False
@@ -57,9 +62,26 @@ class StandingRules:
             if 0.0 <= sig.position_m - x_m <= near and not green:
                 return False
         if lead is not None:
+            if lead_at is not None:
+                return not self.launch_blocked(x_m, *lead_at)
             if x_m >= self.lead_reach_m(lead.position_m, float(np.max(rg.limit_cap_mps))):
                 return False
         return True
+
+    def launch_blocked(self, x_m: float, t_s: np.ndarray, rear_m: np.ndarray) -> bool:
+        """Whether a launch from standstill at ``x_m`` now, at the comfort acceleration up to the
+        route's highest limit, comes closer to the lead's forecast rear (``rear_m`` at ``t_s``
+        from now) than d0 + the gap margin + the time gap at the ego's speed, within the time the
+        launch takes to reach that limit [-]."""
+        a = self.settings.accel_max_mps2
+        v_top = max(float(np.max(self.lt.route_grid.limit_cap_mps)), 0.1)
+        t_s, rear_m = np.asarray(t_s, float), np.asarray(rear_m, float)
+        keep = (t_s >= 0.0) & (t_s <= v_top / a)
+        t = t_s[keep]
+        v = np.minimum(a * t, v_top)
+        s = x_m + 0.5 * a * t * t
+        need = self.gap.d0_m + self.mpc.gap_margin_m + self.gap.time_gap_s * v
+        return bool(np.any(rear_m[keep] - s < need - 1e-9))
 
     def lead_reach_m(self, rear_m, v_mps):
         """Where the lead could start to constrain the ego: its rear less d0, the gap margin,
@@ -125,11 +147,14 @@ class StandingRules:
             if lead_at is not None:
                 rear = np.maximum(rear, np.interp(t_min, *lead_at))
             free &= bpos < self.lead_reach_m(rear, v_at)
-        # a boundary closer to a stop (or the start) than a launch to / a stop from the floor
-        # speed needs at the comfort bounds is not free: the floor would leave no plan there
+        # a boundary closer to a stop (or to a start slower than the floor) than a launch to / a
+        # stop from the floor speed needs at the comfort bounds is not free: the floor would
+        # leave no plan there. A start at the floor speed or faster needs no launch (the rule
+        # let the DP stop at the boundary just ahead of an ego rolling at the floor)
         ps, vf2 = self.settings, self.floor_mps ** 2
         launch, stop = vf2 / (2 * ps.accel_max_mps2), vf2 / (2 * ps.decel_max_mps2)
         gaps = np.diff(bpos)
+        free[0] = v0_mps is not None and v0_mps >= self.floor_mps - 1e-9
         changed = True
         while changed:
             after = free[1:] & ~free[:-1] & (gaps < launch)
@@ -137,6 +162,7 @@ class StandingRules:
             changed = bool(after.any() or before.any())
             free[1:] &= ~after
             free[:-1] &= ~before
+        free[0] = False
         return free
 
 

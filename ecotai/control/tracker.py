@@ -11,12 +11,16 @@ Order of one call (``track`` then, after the supervisor, ``limit``):
    when ``command_bsg`` is off, the plan stands, or the ego and target stand); a sail stage
    (``ecotai.problem.SAIL_NM``) is commanded as a sail only when the plan sails on for at
    least ``sail_min_s`` or a sail is already under way, else as 0 N m (engine overrun);
+   while the command is a sail the target is at most the measured speed: the car coasts at
+   its own deceleration (the brakes still act on a target below it), and a target above it
+   built a speed error in the PI driver that it closed at up to 1.8 m/s² when the sail ended;
 4. (supervisor) overrides;
 5. rate limit: the target rises at most ``rate_up_factor`` × the comfort acceleration per
    second, above both the previous target and the measured speed (holding the previous
    target while the ego lags it), and
    falls at most ``rate_down_factor`` × the comfort deceleration per second below the
-   previous target — skipped under an emergency override;
+   previous target, or as fast as the plan's own target falls where that is faster (a
+   planned stop beyond the bound) — skipped under an emergency override;
 6. clipped at 0; its rate is kept for the next re-plan's step 2.
 
 At the route's end (``PlanMode.END``) the target holds the speed within the limit.
@@ -54,8 +58,14 @@ class TrackerSettings:
     measured speed: the PI driver's feed-forward follows the target's rate, so the ego
     accelerates at about this rate; just under 1 keeps the driver's small overshoot inside the
     comfort bound [-]."""
-    rate_down_factor: float = param(2.0, "-", low=0.1, high=5.0)
-    """The target falls at most this times the comfort deceleration per second [-]."""
+    rate_down_factor: float = param(1.0, "-", low=0.1, high=5.0)
+    """The target falls at most this times the comfort deceleration per second, or at the rate
+    of the plan's own target (step 1 along the plan) where that falls faster [-]. Why not more:
+    at a re-plan from a cruise to a stop the bumpless fade (step 2) adds the step it removes
+    to the plan's own deceleration, so with 2 x the bound the target fell at up to ~1.4 x the
+    comfort deceleration for the fade's second; the plan's own rate is kept so that a
+    planned stop (whose first stage may brake at ``first_stage_slack`` x the bound) is not
+    lagged behind."""
     sail_min_s: float = param(3.0, "s", low=0.0, high=60.0)
     """A plan's sail (``ProblemSettings.sail``) starts only where the plan sails without a break
     for at least this long from now (a sail in progress goes on while the plan's stage sails):
@@ -79,17 +89,20 @@ class Tracker:
         self.blend_t = -float("inf")
         self.sailing = False
         """The last command was a sail."""
+        self.plan_fall_mps2 = 0.0
+        """How fast the plan's own target (step 1) falls at this call [m/s^2] (0 when it rises)."""
 
     def track(self, result: PlanResult | None, obs, hold_s: float, replanned: bool
               ) -> tuple[float, float | None]:
         """Steps 1–3: (target speed [m/s], BSG torque [N m] or None)."""
         s = self.s
+        self.plan_fall_mps2 = 0.0
         if result is None or not result.drivable:  # END (INFEASIBLE: the supervisor commands)
             return min(obs.speed_mps, obs.speed_limit_mps), None
         plan = result.trajectory
         tc = obs.time_s + max(s.lookahead_s, hold_s)
-        w = 0.5 * s.target_window_s
-        target = plan.mean_speed(tc - w, tc + w) if w > 0 else plan.speed_at(tc)
+        target = self._plan_target(plan, tc)
+        self.plan_fall_mps2 = max(0.0, (target - self._plan_target(plan, tc + hold_s)) / hold_s)
         if obs.speed_mps < self.standing_mps and plan.speed_at(tc) < self.standing_mps:
             target = 0.0  # the plan still stands: its later launch must not leak into a slow roll
         target = self._bumpless(obs.time_s, target, replanned, hold_s)
@@ -100,14 +113,21 @@ class Tracker:
         if target < self.standing_mps and obs.speed_mps < self.standing_mps:
             bsg = None  # standing: leave start-stop to the ECM
         self.sailing = is_sail(bsg)
+        if self.sailing:
+            target = min(target, obs.speed_mps)  # the sail's own coast-down sets the speed
         return target, bsg
+
+    def _plan_target(self, plan, tc: float) -> float:
+        """Step 1's target at centre time ``tc``: the plan's mean speed over the window [m/s]."""
+        w = 0.5 * self.s.target_window_s
+        return plan.mean_speed(tc - w, tc + w) if w > 0 else plan.speed_at(tc)
 
     def limit(self, target: float, obs, hold_s: float, emergency: bool) -> float:
         """Steps 5–6: the rate-limited, non-negative target [m/s]."""
         if not emergency:
             prev = self.last_target if self.last_target is not None else obs.speed_mps
             up = self.accel_max_mps2 * self.s.rate_up_factor * hold_s
-            down = self.decel_max_mps2 * self.s.rate_down_factor * hold_s
+            down = max(self.decel_max_mps2 * self.s.rate_down_factor, self.plan_fall_mps2) * hold_s
             # rising: at most ``up`` above the previous target (its own rate; the PI driver's
             # feed-forward follows it) and at most ``up`` above the measured speed, so the target
             # never runs away from an ego that lags it (an engine start at a launch, a climb): it
