@@ -164,11 +164,15 @@ def _coerce(value: Any, typ: Any, meta: Mapping[str, Any], source: str, name: st
     return out
 
 
-def load_dataclass(cls: type[T], mapping: Mapping[str, Any], *, source: str, prefix: str = "") -> T:
+def load_dataclass(cls: type[T], mapping: Mapping[str, Any], *, source: str, prefix: str = "",
+                   base: T | None = None) -> T:
     """Build dataclass ``cls`` from a TOML mapping, validating every field.
 
     Missing keys take the field default (a field without a default is
     required); unknown keys are an error, so a typo never passes silently.
+    A nested table overrides its field's default instance, not the class's defaults
+    (``base``: a ``[problem]`` table with one key keeps the other values the
+    controller's ``EcoSettings.problem`` sets).
     """
     hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
@@ -179,10 +183,14 @@ def load_dataclass(cls: type[T], mapping: Mapping[str, Any], *, source: str, pre
     kwargs: dict[str, Any] = {}
     for name, f in fields.items():
         if name in mapping:
-            kwargs[name] = _coerce(mapping[name], hints[name], f.metadata, source, dotted(name))
+            d = f.default
+            if dataclasses.is_dataclass(d) and not isinstance(d, type) and isinstance(mapping[name], Mapping):
+                kwargs[name] = load_dataclass(type(d), mapping[name], source=source, prefix=dotted(name), base=d)
+            else:
+                kwargs[name] = _coerce(mapping[name], hints[name], f.metadata, source, dotted(name))
         elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
             raise ConfigError(source, dotted(name), "required key is missing")
-    obj = cls(**kwargs)
+    obj = dataclasses.replace(base, **kwargs) if base is not None else cls(**kwargs)
     validate = getattr(obj, "validate", None)
     if callable(validate):
         try:

@@ -466,3 +466,41 @@ def test_a_sail_target_follows_the_coast_down_not_the_plan():
     assert traj.mean_speed(-0.5, 3.5) > 9.2  # what the target was
     target, bsg = tr.track(res, types.SimpleNamespace(time_s=9.0, speed_mps=9.2), 0.1, False)
     assert bsg == 0.0 and target > 9.5
+
+
+class _Slows:
+    """A predictor that forecasts a slow-down to 5 m/s (the approach-to-a-signal mean)."""
+
+    def predict(self, history):
+        return np.linspace(14.0, 5.0, 100)
+
+
+def test_a_lead_that_reaches_a_green_at_its_speed_is_forecast_through_it():
+    """The lead 150 m before a signal at 14 m/s (arrival in ~10.7 s): inside a green the
+    predictor's slow-down is dropped (the forecast is at least the present speed); at a red on
+    arrival, without the signal's SPaT, or without the margin setting it is kept."""
+    from ecotai.control.forecast import Forecaster
+    from ecotai.controllers.base import SignalObs
+
+    def obs(t, windows, with_spat=True):
+        sig = SignalObs(id="s", position_m=280.0, state="G", time_to_switch_s=20.0, green_windows=windows)
+        return Observation(time_s=t, position_m=100.0, speed_mps=14.0, accel_mps2=0.0, soc=0.55,
+                           lead=LeadObs(gap_m=30.0, speed_mps=14.0, accel_mps2=0.0, position_m=130.0,
+                                        vehicle_id="lead"),
+                           signals=(sig,) if with_spat else (), next_stop_sign_m=640.0,
+                           speed_limit_mps=14.0, grade=0.0)
+
+    def forecast(windows, with_spat=True, margin=0.5):
+        f = Forecaster(_Slows(), 50, 100, standing_mps=0.5, route_signals_m=(280.0,), v2i_range_m=300.0,
+                       green_pass_margin_s=margin)
+        for k in range(60):
+            f.observe(obs(0.1 * k, windows, with_spat))
+        return f.forecast(obs(6.0, windows, with_spat)).pred_speed_mps
+
+    green = ((0.0, 30.0),)  # arrival at 6 + 150/14 = 16.7 s
+    red = ((20.0, 50.0),)
+    assert np.all(forecast(green) >= 14.0)
+    assert forecast(red)[-1] == pytest.approx(5.0)
+    assert forecast(((0.0, 17.0),))[-1] == pytest.approx(5.0)  # ends within the margin of the arrival
+    assert forecast(green, with_spat=False)[-1] == pytest.approx(5.0)
+    assert forecast(green, margin=None)[-1] == pytest.approx(5.0)

@@ -206,3 +206,17 @@ def test_simulate_reports_the_overrides_the_controller_ran_with(tmp_path):
     data = read_recording(rrd)
     assert data.settings["settings_overrides"] == pytest.approx(want)
     assert data.summary["settings_overrides"] == pytest.approx(want)
+
+
+def test_a_group_table_overrides_the_controllers_defaults_not_the_class_defaults(tmp_path):
+    """The eco controller plans with the sail decision at γ 0.6 (``EcoSettings.problem``, not
+    ``ProblemSettings()``): a ``[problem]`` table with one key keeps both."""
+    from ecotai.problem import ProblemSettings
+
+    d = EcoSettings().problem
+    assert d.sail and d.gamma == pytest.approx(0.6) and d != ProblemSettings()
+    s = load_eco_settings(_file(tmp_path, "[problem]\nns = 13\n"))
+    assert s.problem.ns == 13 and s.problem.sail and s.problem.gamma == pytest.approx(0.6)
+    assert settings_overrides(s) == {"problem.ns": 13}
+    off = load_eco_settings(_file(tmp_path, "[problem]\nsail = false\ngamma = 0.8\n", "off.toml"))
+    assert settings_overrides(off) == {"problem.sail": False, "problem.gamma": 0.8}

@@ -89,7 +89,7 @@ class Forecaster:
     """Lead history + predictor -> ``LeadForecast`` (None without a lead in radar range)."""
 
     def __init__(self, predictor, n_hist: int, n_pred: int, standing_mps: float, route_signals_m,
-                 v2i_range_m: float, oracle: bool = False):
+                 v2i_range_m: float, oracle: bool = False, green_pass_margin_s: float | None = None):
         self.pred = predictor
         self.history = LeadHistory(n_hist)
         self.n_pred = int(n_pred)
@@ -97,6 +97,9 @@ class Forecaster:
         self.signals_m = tuple(route_signals_m)
         self.v2i_range_m = float(v2i_range_m)
         self.oracle = oracle
+        #: The lead is taken to pass a green it reaches at its present speed this long before the
+        #: green ends (None: the predictor's forecast is never corrected; see ``through_green``) [s].
+        self.green_pass_margin_s = green_pass_margin_s
         self.target_id: str | None = None
         """SUMO id of the car the history belongs to (None when unknown)."""
 
@@ -109,6 +112,27 @@ class Forecaster:
         xl = obs.position_m + obs.lead.gap_m
         ahead = [x - xl for x in self.signals_m if x > xl]
         return float(min(ahead)) if ahead and min(ahead) <= self.v2i_range_m else NO_SIGNAL_DIST_M
+
+    def through_green(self, obs) -> bool:
+        """The lead reaches its next signal's stop line at its present speed inside a green window
+        of the ego's SPaT, ``green_pass_margin_s`` before it ends: it drives through, so a
+        slow-down in the predictor's forecast is dropped (the forecast is at least the present
+        speed). Why: the predictor sees the distance to the signal, not its phase, and forecasts
+        the mean of the approaches it learned from, part of which met a red; held as a hard gap
+        constraint, that slow-down made the plan give up a green the lead (and the ego behind
+        it) could make. False without SPaT for that signal (beyond the ego's V2I range)."""
+        if self.green_pass_margin_s is None or obs.lead is None or obs.lead.speed_mps <= 0.1:
+            return False
+        xl = obs.position_m + obs.lead.gap_m
+        ahead = [s for s in getattr(obs, "signals", ()) if s.position_m > xl]
+        nxt = [x for x in self.signals_m if x > xl]
+        if not ahead or not nxt:
+            return False
+        sig = min(ahead, key=lambda s: s.position_m)
+        if sig.position_m > min(nxt) + 1e-6:
+            return False  # the lead's next signal is not in the ego's SPaT
+        t = obs.time_s + (sig.position_m - xl) / float(obs.lead.speed_mps)
+        return any(a <= t <= b - self.green_pass_margin_s for a, b in sig.green_windows)
 
     def observe(self, obs) -> None:
         """Record the lead features of an observation (no lead: the history starts anew)."""
@@ -136,5 +160,7 @@ class Forecaster:
             if obs.lead.speed_mps < self.standing_mps:
                 # a standing lead: when it starts is not in its own history
                 pred = np.zeros_like(pred)
+            elif self.through_green(obs):
+                pred = np.maximum(pred, float(obs.lead.speed_mps))
         return LeadForecast(position_m=obs.position_m + obs.lead.gap_m, speed_mps=obs.lead.speed_mps,
                             pred_speed_mps=pred, pred_dt_s=HISTORY_DT_S)

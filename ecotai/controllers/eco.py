@@ -48,8 +48,14 @@ PREDICTORS = ("cv", "ca", "gru", "oracle")
 class EcoSettings:
     """All settings of the eco controller, one group per stage."""
 
-    problem: ProblemSettings = ProblemSettings()
-    """Grids, γ and comfort bounds (shared by the long- and short-term DP)."""
+    problem: ProblemSettings = ProblemSettings(gamma=0.6, sail=True)
+    """Grids, γ and comfort bounds (shared by the long- and short-term DP). The controller plans
+    with the sail decision (``ProblemSettings.sail``: the car it drives sails, so its plan may
+    glide engine-off where the coast-down fits) and at γ = 0.6, not the class default 0.8:
+    with the sail control the plan slows into more glides, and the higher time weight
+    keeps its travel time where it was without them (the README's suite and route19
+    tables measure both settings; ``[problem] gamma = 0.8`` and ``sail = false`` give the
+    plan without the decision)."""
     planner: PlannerSettings = PlannerSettings()
     """Short-term horizon, time grid and margins."""
     tracker: TrackerSettings = TrackerSettings()
@@ -203,7 +209,8 @@ class EcoController:
         self.forecaster = Forecaster(self._predictor_obj or self._make_predictor(),
                                      int(round(st.th_s / HISTORY_DT_S)), int(round(st.tp_s / HISTORY_DT_S)),
                                      th.forecast_standing_lead_mps,
-                                     self.route.signals_m, scenario.v2i_range_m, oracle=self.predictor == "oracle")
+                                     self.route.signals_m, scenario.v2i_range_m, oracle=self.predictor == "oracle",
+                                     green_pass_margin_s=st.planner.green_end_margin_s)
         self.supervisor = Supervisor(st.gap, st.safety, st.supervisor, th, self.route.stop_signs_m,
                                      getattr(scenario, "stop_zone_m", 5.0),
                                      getattr(scenario, "stop_speed_mps", 0.1), ps.decel_max_mps2)
