@@ -116,8 +116,8 @@ class Planner:
     def snap_time_s(self, distance_m: float, v_mps: float) -> float:
         """Time at which a first stage too short to plan (``min_first_stage_m``) is taken to
         reach the boundary ahead: the earliest arrival from ``v_mps`` at the comfort
-        acceleration [s]. Why not distance / speed: from a roll at 0.3 m/s 2 m short of a
-        boundary that put the plan's start ~7 s ahead, and the ego crept at its roll speed
+        acceleration [s]. Why not distance / speed: from a slow roll just short of a boundary
+        that put the plan's start many seconds ahead, and the ego crept on at its roll speed
         behind a lead that had left (an earlier start is never less safe: the plan may wait
         there, and the lead constraint only tightens)."""
         a, v = self.settings.accel_max_mps2, max(v_mps, 0.0)

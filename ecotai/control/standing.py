@@ -49,7 +49,7 @@ class StandingRules:
         past where the lead's present rear could constrain it (the rule of ``free_boundaries``).
         Why: start-stop burns no fuel at standstill, so the stage cost barely separates
         standing at a green from standing at the next red — behind a lead that drives off the
-        DP waited up to 20 s for the next signal's green."""
+        DP stood through the green for the next signal's."""
         rg, ps, ms = self.lt.route_grid, self.settings, self.mpc
         if not self.unfree_speed.any():
             return False

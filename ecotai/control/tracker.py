@@ -13,7 +13,8 @@ Order of one call (``track`` then, after the supervisor, ``limit``):
    least ``sail_min_s`` or a sail is already under way, else as 0 N m (engine overrun);
    while the command is a sail the target is at most the measured speed: the car coasts at
    its own deceleration (the brakes still act on a target below it), and a target above it
-   built a speed error in the PI driver that it closed at up to 1.8 m/s² when the sail ended;
+   built a speed error in the PI driver that it closed beyond the comfort bound when the
+   sail ended;
 4. (supervisor) overrides;
 5. rate limit: the target rises at most ``rate_up_factor`` × the comfort acceleration per
    second, above both the previous target and the measured speed (holding the previous
@@ -62,8 +63,8 @@ class TrackerSettings:
     """The target falls at most this times the comfort deceleration per second, or at the rate
     of the plan's own target (step 1 along the plan) where that falls faster [-]. Why not more:
     at a re-plan from a cruise to a stop the bumpless fade (step 2) adds the step it removes
-    to the plan's own deceleration, so with 2 x the bound the target fell at up to ~1.4 x the
-    comfort deceleration for the fade's second; the plan's own rate is kept so that a
+    to the plan's own deceleration, so a looser bound let the target fall well beyond the
+    comfort deceleration for the fade's duration; the plan's own rate is kept so that a
     planned stop (whose first stage may brake at ``first_stage_slack`` x the bound) is not
     lagged behind."""
     sail_min_s: float = param(3.0, "s", low=0.0, high=60.0)
