@@ -1,0 +1,58 @@
+"""Write re-timed copies of the scenario suite and a study over them: scenarios the controller
+was not judged on while it was built.
+
+Each copy of ``ecotai/data/scenarios/suite/NAME.toml`` becomes ``OUT/NAME_fz.toml`` with every
+signal's ``offset_s`` shifted by one of ``--shifts`` seconds (drawn per scenario from
+``--seed``) and the scenario's ``seed`` changed, so the green windows meet the ego at other
+times and the lead, the cross traffic and the noise differ. ``OUT/study.toml`` runs the
+baseline and eco + GRU-ED on every copy, departures 0 and 1, one seed, the IDM driver:
+
+    python scripts/shift_suite_offsets.py /tmp/shifted
+    ecotai study /tmp/shifted/study.toml --jobs 2 --out /tmp/shifted/out --json
+
+Only text substitutions on the shipped files: everything else (segments, grades, stop signs,
+the lead's driver) is the suite scenario's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import random
+import re
+from pathlib import Path
+
+SUITE = Path(__file__).resolve().parents[1] / "ecotai" / "data" / "scenarios" / "suite"
+
+
+def shifted(text: str, shift_s: float, seed_step: int) -> str:
+    """The scenario text with every ``offset_s`` moved by ``shift_s``, ``_fz`` added to its
+    name and ``seed_step`` added to its seed."""
+    text = re.sub(r"^(offset_s\s*=\s*)([0-9.]+)", lambda m: f"{m.group(1)}{float(m.group(2)) + shift_s:.1f}",
+                  text, flags=re.M)
+    text = re.sub(r'^(name\s*=\s*)"([^"]+)"', lambda m: f'{m.group(1)}"{m.group(2)}_fz"', text, flags=re.M)
+    return re.sub(r"^(seed\s*=\s*)(\d+)", lambda m: f"{m.group(1)}{int(m.group(2)) + seed_step}", text, flags=re.M)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("out", type=Path, help="folder for the copies and study.toml")
+    ap.add_argument("--seed", type=int, default=20261216, help="draw of the shifts [default: 20261216]")
+    ap.add_argument("--shifts", default="17,29,41,53", help="offset shifts to draw from [s] [default: 17,29,41,53]")
+    args = ap.parse_args()
+    rng = random.Random(args.seed)
+    shifts = [float(s) for s in args.shifts.split(",")]
+    args.out.mkdir(parents=True, exist_ok=True)
+    files = []
+    for f in sorted(SUITE.glob("*.toml")):
+        dest = args.out / f"{f.stem}_fz.toml"
+        dest.write_text(shifted(f.read_text(), rng.choice(shifts), 7))
+        files.append(str(dest.resolve()))
+    names = ", ".join(f'"{p}"' for p in files)
+    (args.out / "study.toml").write_text(
+        f'[study]\nname = "suite-shifted"\nscenarios = [{names}]\ndepartures = [0, 1]\n'
+        f'seeds = {{ count = 1 }}\ndrivers = ["idm"]\nruns = ["baseline", "eco:gru"]\n')
+    print(f"{len(files)} scenarios and study.toml in {args.out}")
+
+
+if __name__ == "__main__":
+    main()
