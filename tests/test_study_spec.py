@@ -134,3 +134,16 @@ def test_address_that_does_not_answer_fails_fast(tmp_path):
     assert time.monotonic() - t0 < 30.0
     r = CliRunner().invoke(cli, ["study", str(_study(tmp_path, GOOD)), "--address", "127.0.0.1:1"])
     assert r.exit_code == 2 and "--engine ray" in r.output
+
+
+def test_suite_means_the_scenario_suite(tmp_path):
+    """``"suite"`` expands to every ``suite/NAME`` scenario (it gave the shipped list, route19
+    alone), and one suite scenario can be named on its own."""
+    from ecotai.scenario import suite_scenarios
+
+    body = 'name = "s"\nscenarios = [{}]\ndepartures = [0]\nseeds = [0]\ndrivers = ["idm"]\nruns = ["baseline"]'
+    spec = load_study(_study(tmp_path, body.format('"suite"')))
+    names = sorted(t.scenario_ref for t in spec.trips())
+    assert names == suite_scenarios() and len(names) >= 12
+    one = load_study(_study(tmp_path, body.format('"suite/no_lead", "route19"')))
+    assert sorted(t.scenario_ref for t in one.trips()) == ["route19", "suite/no_lead"]

@@ -32,7 +32,7 @@ from typing import Any
 
 from ecotai.config import read_toml
 from ecotai.errors import ConfigError
-from ecotai.scenario import HUMAN_MODELS, Scenario, load_scenario, shipped_scenarios
+from ecotai.scenario import HUMAN_MODELS, Scenario, load_scenario, shipped_scenarios, suite_scenarios
 
 STUDY_KEYS = ("name", "scenarios", "departures", "seeds", "drivers", "runs")
 #: eco predictors a run may name (``eco:<predictor>``)
@@ -162,10 +162,10 @@ def _seeds(src: str, key: str, value: Any) -> tuple[int, ...]:
 def _scenarios(src: str, base: Path, names: list[str]) -> tuple[tuple[Scenario, ...], tuple[str, ...]]:
     refs: list[str] = []
     for n in names:
-        refs += shipped_scenarios() if n == "suite" else [n]
+        refs += suite_scenarios() if n == "suite" else [n]
     scens, out_refs = [], []
     for r in refs:
-        if r in shipped_scenarios():
+        if r in shipped_scenarios() or r in suite_scenarios():
             ref = r
         elif r.endswith(".toml") or "/" in r:
             p = Path(r) if Path(r).is_absolute() else base / r
@@ -174,7 +174,8 @@ def _scenarios(src: str, base: Path, names: list[str]) -> tuple[tuple[Scenario, 
             ref = str(p.resolve())
         else:
             raise ConfigError(src, "study.scenarios", f"{r!r} is not a shipped scenario or a .toml file",
-                              "one of " + ", ".join(shipped_scenarios()) + ", 'suite' or a path")
+                              "one of " + ", ".join(shipped_scenarios() + suite_scenarios())
+                              + ", 'suite' (all of suite/*) or a path")
         scens.append(load_scenario(ref))
         out_refs.append(ref)
     names_seen = [s.name for s in scens]
