@@ -32,7 +32,13 @@ from typing import Any
 
 from ecotai.config import read_toml
 from ecotai.errors import ConfigError
-from ecotai.scenario import HUMAN_MODELS, Scenario, load_scenario, shipped_scenarios, suite_scenarios
+from ecotai.scenario import (
+    HUMAN_MODELS,
+    Scenario,
+    load_scenario,
+    shipped_scenarios,
+    suite_scenarios,
+)
 
 STUDY_KEYS = ("name", "scenarios", "departures", "seeds", "drivers", "runs")
 #: eco predictors a run may name (``eco:<predictor>``)
