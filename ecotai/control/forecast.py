@@ -124,7 +124,7 @@ class Forecaster:
         if self.green_pass_margin_s is None or obs.lead is None or obs.lead.speed_mps <= 0.1:
             return False
         xl = obs.position_m + obs.lead.gap_m
-        ahead = [s for s in getattr(obs, "signals", ()) if s.position_m > xl]
+        ahead = [s for s in obs.signals if s.position_m > xl]
         nxt = [x for x in self.signals_m if x > xl]
         if not ahead or not nxt:
             return False
