@@ -101,3 +101,56 @@ def test_crossing_length_from_the_lane_offsets():
     offs = {"a__j_0": 0.0, ":j_5_0": 100.0, "j__b_0": 114.4, "b__c_0": 300.0}
     assert crossing_length_m(offs, 100.0) == pytest.approx(14.4)
     assert crossing_length_m(offs, 400.0) == 0.0
+
+
+def _yielding() -> AllWayStop:
+    return AllWayStop("j", GEO, ego_length_m=4.6, stop_speed_mps=0.1, stop_zone_m=5.0, cross_yields=True)
+
+
+def test_cross_cars_that_stop_after_the_ego_owe_it_its_turn_and_are_held():
+    aw = _yielding()
+    first = CrossCar("a", 0.3, 0.0)
+    _standing(aw, 9.0, [first], x=4.0, v=2.0)  # "a" stands at its line before the ego arrives
+    assert _standing(aw, 10.0, [first]).rule == "first"
+    assert aw.yields(10.0, 1.5, 0.0) == ([], [])  # "a" goes first: nothing to hold
+    later = CrossCar("b", 0.4, 0.0)
+    approaching = CrossCar("c", 12.0, 6.5)  # can stop at its line (1.8 m/s^2): it will, and then yield
+    r = _standing(aw, 12.0, [later, approaching])  # "a" has gone through
+    assert not r.cross and "ego's turn" in r.reason and aw.turn_since_s == 12.0
+    assert aw.yields(12.0, 1.5, 0.0) == (["b"], [])
+    assert aw.yields(12.1, 1.5, 0.0) == ([], [])  # held once
+    # the ego moves off and through: "b" is released once the ego's rear is clear of the junction
+    assert aw.yields(15.0, -5.0, 4.0) == ([], [])
+    assert aw.yields(17.0, -(GEO.ego_clear_m + 4.6) - 0.1, 6.0) == ([], ["b"])
+    assert aw.yields(18.0, -30.0, 8.0) == ([], []) and not aw.cross_yields
+
+
+def test_without_the_held_order_a_later_car_still_blocks():
+    """The same scene with nothing that makes cross cars yield: rule 5's gap test."""
+    aw = _stop()
+    _standing(aw, 10.0)
+    assert _standing(aw, 12.0, [CrossCar("b", 0.4, 0.0)]).rule == "not_yielding"
+    assert aw.yields(12.0, 1.5, 0.0) == ([], [])
+
+
+def test_a_car_that_owes_the_turn_but_moves_off_blocks():
+    aw = _yielding()
+    _standing(aw, 10.0)
+    _standing(aw, 11.0, [CrossCar("b", 0.4, 0.0)])
+    assert aw.arrivals_s == {"b": 11.0}  # not held yet (the co-simulation holds at its next step)
+    r = _standing(aw, 11.1, [CrossCar("b", 0.2, 1.0)])
+    assert r.cross and r.imminent and r.rule == "entering" and aw.turn_since_s is None
+
+
+def test_held_cars_go_first_when_the_ego_does_not_take_its_turn():
+    aw = _yielding()
+    _standing(aw, 10.0)
+    b = CrossCar("b", 0.4, 0.0)
+    assert not _standing(aw, 11.0, [b]).cross
+    assert aw.yields(11.0, 1.5, 0.0) == (["b"], [])
+    patience = P.yield_patience_s
+    assert aw.yields(10.0 + patience - 0.1, 1.5, 0.0) == ([], [])  # still waiting for the ego
+    assert aw.yields(11.0 + patience, 1.5, 0.0) == ([], ["b"])  # the ego stood with its turn
+    r = _standing(aw, 11.1 + patience, [b])
+    assert r.cross and r.rule == "first"  # "b" is now ahead in the order
+    assert aw.yields(11.1 + patience, 1.5, 0.0) == ([], [])  # and not held again

@@ -22,12 +22,29 @@ The rules, in order (the first that applies is the reason):
    if it reaches the line before the ego has cleared (*imminent*);
 3. a cross car that stopped at its line before the ego stopped at its own
    goes first (first come, first served);
-4. gap acceptance for the others: a cross car that can stop at its line
-   reaches the junction at the earliest after stopping there (constant
-   deceleration) and standing ``cross_min_wait_s``, one that stopped there
-   after the ego ``cross_min_wait_s`` after it stopped (it has no right of
-   way, but SUMO's cross cars do not yield to the ego); it blocks if that is
+4. with ``cross_yields`` (the co-simulation makes the cross drivers keep
+   the arrival order, :mod:`ecotai.sim.crossyield`) and the ego standing
+   at its line: a cross car that stopped at its line after the ego, or that
+   is still approaching and can stop there, yields to the ego (it owes the
+   ego its turn); one of those that moves off its line anyway blocks
+   (*imminent*, ``entering``);
+5. otherwise gap acceptance for the others: a cross car that can stop at
+   its line reaches the junction at the earliest after stopping there
+   (constant deceleration) and standing ``cross_min_wait_s``, one that
+   stopped there after the ego ``cross_min_wait_s`` after it stopped (it has
+   no right of way, but nothing makes it yield); it blocks if that is
    before the ego has cleared.
+
+Why the co-simulation enforces the order: SUMO's cross cars do not see the
+ego's request at the junction (it is driven from outside, under
+``setSpeedMode``), so they do not yield to it; with the gap rule alone, a
+cross car every few seconds on each side kept the ego standing at its line
+for minutes while every cross car that came after it went first. A human
+cross driver at an all-way stop lets the car that stopped first go: the
+co-simulation holds the cross cars that owe the ego its turn at their lines
+(``AllWayStop.yields``) until the ego's rear has cleared the junction, or
+until the ego has stood ``yield_patience_s`` with its turn; then they are
+released and go first.
 
 Times are absolute simulation seconds, distances metres along each car's own
 road.
@@ -68,6 +85,11 @@ class AllWayParams:
     cross_min_wait_s: float = param(1.0, "s", low=0.0, high=10.0)
     """Least standing time of a cross car at its line before it can enter (SUMO's
     ``jmStopSignWait`` = 1 s) [s]."""
+    yield_patience_s: float = param(8.0, "s", low=1.0, high=60.0)
+    """With ``AllWayStop.cross_yields``: how long the cross drivers that owe the ego its turn wait for
+    a standing ego that has it; then they go first (a driver whose turn it is and who does not
+    take it within a few seconds is waved through or passed; no published value, a modelling
+    choice that keeps the cross street from stalling behind an ego that waits for its lead) [s]."""
     cross_accel_mps2: float = param(2.5, "m/s^2", low=0.5, high=9.0)
     """A cross car's acceleration from its line into the ego's lane (the suite's cross drivers,
     ``ecotai.sim.sumo.CROSS_DRIVER``, accelerate at 2.0 m/s^2 at most) [m/s^2]."""
@@ -111,9 +133,10 @@ class RightOfWay:
     reason: str = "the cross street is clear"
     """Why, for the supervisor's override reason."""
     rule: str = "clear"
-    """Which rule decided: ``inside``, ``running`` (cannot stop at its line), ``first`` (stopped
-    first), ``not_yielding`` (stopped after the ego), ``gap`` (can reach the junction before the
-    ego clears), ``clear`` (none: the ego may go)."""
+    """Which rule decided: ``inside``, ``running`` (cannot stop at its line), ``entering`` (moves off
+    its line though it owes the ego its turn), ``first`` (stopped first), ``not_yielding`` (stopped
+    after the ego, nothing makes it yield), ``gap`` (can reach the junction before the ego clears),
+    ``clear`` (none: the ego may go)."""
 
 
 def clear_time_s(distance_m: float, accel_mps2: float) -> float:
@@ -161,6 +184,13 @@ class AllWayStop:
     """When the ego came to a stop within the stop zone [s]."""
     arrivals_s: dict[str, float] = field(default_factory=dict)
     """Cross car id -> when it was first seen standing at its line [s]."""
+    cross_yields: bool = False
+    """The co-simulation holds the cross cars that owe the ego its turn (rule 4 of the module
+    docstring, :meth:`yields`); False: nothing makes them yield (rule 5 only)."""
+    held_s: dict[str, float] = field(default_factory=dict)
+    """Cross car id -> when the co-simulation began to hold it at its line [s]."""
+    turn_since_s: float | None = None
+    """Since when the standing ego has had its turn (the judgement ``clear``) [s]."""
 
     def ego_clear_s(self, to_line_m: float) -> float:
         """Time the ego needs from standstill ``to_line_m`` short of the line until its rear has left
@@ -183,6 +213,15 @@ class AllWayStop:
                 self.arrivals_s[c.vehicle_id] = t_s
         for vid in [v for v in self.arrivals_s if v not in seen]:  # gone: through the junction
             del self.arrivals_s[vid]
+        r = self._judge(t_s, ego_to_line_m, cars)
+        if self.cross_yields and self.ego_arrival_s is not None and not r.cross:
+            self.turn_since_s = t_s if self.turn_since_s is None else self.turn_since_s
+        else:
+            self.turn_since_s = None
+        return r
+
+    def _judge(self, t_s: float, ego_to_line_m: float, cars) -> RightOfWay:
+        p = self.params
         need = self.ego_clear_s(max(ego_to_line_m, 0.0))
         entry = self.geometry.cross_entry_m
         for c in cars:
@@ -196,11 +235,24 @@ class AllWayStop:
                 return RightOfWay(True, True, f"{c.vehicle_id} ({c.speed_mps:.1f} m/s, {c.to_line_m:.1f} m out) "
                                               f"cannot stop at its line and reaches it in {reach:.1f} s; "
                                               f"the ego needs {need:.1f} s to clear", "running")
+        owes = self.cross_yields and self.ego_arrival_s is not None
+        if owes:
+            for c in cars:
+                t_arr = self.arrivals_s.get(c.vehicle_id)
+                if (t_arr is not None and t_arr > self.ego_arrival_s and c.vehicle_id not in self.held_s
+                        and not c.in_junction and c.speed_mps > p.standing_mps):
+                    return RightOfWay(True, True, f"{c.vehicle_id} moves off its line ({c.speed_mps:.1f} m/s, "
+                                                  f"{c.to_line_m:.1f} m out) though it owes the ego its turn",
+                                      "entering")
         first = [(t, v) for v, t in self.arrivals_s.items()
                  if self.ego_arrival_s is None or t < self.ego_arrival_s]
         if first:
             t, vid = min(first)
             return RightOfWay(True, False, f"{vid} stopped at its line first ({t:.1f} s)", "first")
+        if owes:  # rule 4: the others owe the standing ego its turn (the co-simulation holds them)
+            n = sum(1 for c in cars if not c.in_junction)
+            return RightOfWay(False, False, f"the ego's turn (it stopped first, {self.ego_arrival_s:.1f} s)"
+                              + (f": {n} cross car(s) yield" if n else ""))
         for c in cars:
             if c.in_junction:
                 continue
@@ -220,3 +272,31 @@ class AllWayStop:
                                                f"{need:.1f} s to clear", "gap")
         return RightOfWay(False, False, "the cross street is clear" if not cars else
                           f"gap accepted: the ego clears in {need:.1f} s")
+
+    def yields(self, t_s: float, ego_to_line_m: float, ego_speed_mps: float) -> tuple[list[str], list[str]]:
+        """(cross cars to hold at their lines from now, held cars to release) at time ``t_s`` [s], with
+        the ego's front ``ego_to_line_m`` short of its line [m] (negative: past it) at
+        ``ego_speed_mps`` [m/s]; empty unless ``cross_yields`` and the ego has stopped here.
+
+        Held are the cars that stopped at their lines after the ego (they owe it its turn). All are
+        released once the ego's rear has cleared the junction, or when the ego has stood with its
+        turn for ``yield_patience_s``: then they count as arrived before it and go first."""
+        if not self.cross_yields or self.ego_arrival_s is None:
+            return [], []
+        cleared = ego_to_line_m < -(self.geometry.ego_clear_m + self.ego_length_m)
+        waited = (self.turn_since_s is not None and t_s - self.turn_since_s >= self.params.yield_patience_s
+                  and ego_speed_mps <= self.stop_speed_mps and ego_to_line_m >= 0.0)
+        if cleared or waited:
+            release = list(self.held_s)
+            if waited:
+                for vid in release:  # their turn now: first in the arrival order
+                    self.arrivals_s[vid] = self.ego_arrival_s - 1e-3
+                self.turn_since_s = None
+            self.held_s.clear()
+            if cleared:
+                self.cross_yields = False  # done here: nothing more to hold
+            return [], release
+        hold = [vid for vid, t in self.arrivals_s.items() if t > self.ego_arrival_s and vid not in self.held_s]
+        for vid in hold:
+            self.held_s[vid] = t_s
+        return hold, []

@@ -85,7 +85,11 @@ class _Trip:
         self.radar_lanes = set(rm.driving_lanes or rm.lane_offsets)
         self.target_id: str | None = None
         self.allway: dict[str, AllWayStop] = {}
-        """Arrival order per all-way stop, kept while the ego is in its stop zone."""
+        """Arrival order per all-way stop, kept from the ego's arrival in its stop zone until the next."""
+        self.hold_cross = False
+        """The ego is driven from outside (not by SUMO): the cross cars that owe it its turn at an
+        all-way stop are held at their lines (``AllWayStop.yields``; SUMO's drivers do not see its
+        request)."""
 
     def right_of_way(self, ls, stop, t_s: float, x_m: float, v_mps: float) -> RightOfWay:
         """The right-of-way judgement at stop sign ``stop`` (the ego's front at ``x_m``, speed ``v_mps``)."""
@@ -97,9 +101,29 @@ class _Trip:
             geo = (junction_conflict(ls, ego_lane, (f"{stop.id}_sb_in_0", f"{stop.id}_nb_in_0"))
                    or ConflictGeometry(crossing_length_m(self.rm.lane_offsets, line)))
             aw = self.allway[stop.id] = AllWayStop(stop.id, geo, self.scen.ego_length_m,
-                                                   self.scen.stop_speed_mps, self.scen.stop_zone_m)
+                                                   self.scen.stop_speed_mps, self.scen.stop_zone_m,
+                                                   cross_yields=self.hold_cross)
         cars = cross_cars(ls, stop.id, S.EGO_ID, self.rm.lane_offsets, aw.params.watch_m)
         return aw.update(t_s, line - x_m, v_mps, cars)
+
+    def cross_step(self, ls, t_s: float, x_m: float, v_mps: float) -> tuple[RightOfWay | None, list[Event]]:
+        """The right-of-way judgement at the stop sign near the ego's front ``x_m`` (None: none near),
+        and, with ``hold_cross``, the cross cars held at or released from their lines this step (as
+        ``cross_yield`` events)."""
+        near = stop_sign_near(self.scen, x_m)
+        cross = None if near is None else self.right_of_way(ls, near, t_s, x_m, v_mps)
+        events = []
+        for stop_id, aw in self.allway.items():
+            line = self.rm.stop_lines.get(stop_id, next(s.position_m for s in self.scen.stop_signs if s.id == stop_id))
+            hold, release = aw.yields(t_s, line - x_m, v_mps)
+            for vid, speed, what in [(v, 0.0, "held at its line: it owes the ego its turn") for v in hold] + \
+                    [(v, -1.0, "released") for v in release]:
+                try:
+                    ls.vehicle.setSpeed(vid, speed)
+                except ls.TraCIException:
+                    continue  # it has left the network
+                events.append(Event(t_s, x_m, "cross_yield", f"{vid} at {stop_id} {what}", vid))
+        return cross, events
 
     def step_lead_noise(self, ls, present: set[str]) -> None:
         if S.LEAD_ID in present:
@@ -152,6 +176,7 @@ def run_simulation(scenario: Scenario, controller, departure_index: int = 0, rec
     driver = getattr(controller, "sumo_driver", None) if sumo_driven else None
     if sumo_driven and driver is None:
         raise EcotaiError(f"controller {controller.name!r} uses the SUMO driver but gave no sumo_driver")
+    trip.hold_cross = not sumo_driven
     plant = _make_plant(vehicle)
     ego_noise = (S.driver_noise(driver.driver, scenario, departure_index, 2)
                  if driver is not None and driver.speed_noise else None)
@@ -263,9 +288,12 @@ def _loop(ls, trip, controller, plant, st0, ego_noise, sumo_driven, mon, lead_mo
     k = 0
     tls = [(sig, rm.tls_ids[sig.id], rm.tls_link_index[sig.id]) for sig in scen.signals]
     while True:
+        if trip.hold_cross or k % n_ctrl == 0:  # every step while cross cars may be held
+            cross, held = trip.cross_step(ls, t_now, st.position_m, st.speed_mps)
+            mon.events.extend(held)
+            for e in held:
+                log.event(e)
         if k % n_ctrl == 0:
-            near = stop_sign_near(scen, st.position_m)
-            cross = None if near is None else trip.right_of_way(ls, near, t_now, st.position_m, st.speed_mps)
             obs = observe(scen, t_now, position_m=st.position_m, speed_mps=st.speed_mps, accel_mps2=st.accel_mps2,
                           soc=st.soc, lead=target, satisfied_stops=mon.satisfied_stops, cross=cross)
             w0 = time.perf_counter()

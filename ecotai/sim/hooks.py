@@ -68,7 +68,7 @@ class RunLog:
 
     def event(self, event) -> None:
         if self.logger is not None:
-            level = "INFO" if event.kind == "radar_target" else "ERROR"
+            level = "INFO" if event.kind in ("radar_target", "cross_yield") else "ERROR"
             self.logger.event(f"t={event.time_s:.1f} s, {event.position_m:.1f} m: {event.detail}", level)
 
     def override(self, t_s: float, position_m: float, rule: str, reason: str | None) -> None:

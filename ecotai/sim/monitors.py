@@ -31,7 +31,8 @@ class Event:
     position_m: float
     """Route position of the vehicle's front bumper [m]."""
     kind: str
-    """"collision", "red_light", "stop_sign" or "radar_target" (the radar's target changed)."""
+    """"collision", "red_light", "stop_sign", "radar_target" (the radar's target changed) or
+    "cross_yield" (a cross car held at or released from its all-way-stop line, ``vehicle`` its id)."""
     detail: str
     """Human-readable description."""
     vehicle: str = "ego"
