@@ -36,7 +36,7 @@ import numpy as np
 from ecotai.errors import ConfigError
 
 from .problems import ShortTermProblem
-from .tables import index_weights, lead_ok_mask, node_weights
+from .tables import index_weights, lead_ok_mask, move_ok_mask, node_weights
 
 #: Band sentinel of an empty (k, i) row: lo = EMPTY_LO > hi = -1.
 EMPTY_LO = 2**30
@@ -212,6 +212,85 @@ def _latest(problem: ShortTermProblem, lead_ok: np.ndarray, movable: np.ndarray,
         cand = np.where(ok & (nxt >= 0), nxt - sh_hi[p], -1)
         late[k] = np.maximum(cand.max(axis=1), -1)
     return late
+
+
+def _or_shifted(dst: np.ndarray, src: np.ndarray, ds: int, dt: int) -> None:
+    """dst[s + ds, t + dt] |= src[s, t] for every (s, t) landing inside dst."""
+    ns, nt = src.shape
+    s0, s1 = max(0, -ds), min(ns, ns - ds)
+    t0, t1 = max(0, -dt), min(nt, nt - dt)
+    if s0 < s1 and t0 < t1:
+        dst[s0 + ds:s1 + ds, t0 + dt:t1 + dt] |= src[s0:s1, t0:t1]
+
+
+def read_closure(p, J: np.ndarray, v0: float, soc0: float, t0: float = 0.0) -> np.ndarray:
+    """Mask (N+1, nv, ns, nt) of the start's read closure restricted to finite ``J`` (the full
+    sweep's cost-to-go): the neighbour nodes of the start (v0 [m/s], soc0 [-], t0 [s]), and every
+    node read with non-zero weight by a move or a wait at v = 0 out of a closure node with finite
+    J (the sweep's window, gap and velocity limits applied). Node by node, SoC resolved: the
+    floor under any exact sweep without cost bounds (each such node's J reaches the start's
+    through an interpolation weight), against which the bands of :func:`reachable_set` are
+    measured (``benchmarks/reach_floor.py``); NumPy loops, for analysis and tests, not the MPC.
+    """
+    n = p.n_stages
+    nv, ns, nt = p.shape
+    v, sg, tg = (np.asarray(g, np.float64) for g in (p.v_grid, p.soc_grid, p.t_grid))
+    dv, ds, dtg = v[1] - v[0], sg[1] - sg[0], tg[1] - tg[0]
+    fin = np.isfinite(J)
+    lead_ok, move_ok = lead_ok_mask(p), move_ok_mask(p)
+    vmax = np.asarray(p.v_max_index, np.int64)
+    prof = np.asarray(p.stage_profile, np.int64)
+    cost = np.asarray(p.stage_cost, np.float64)
+    sdt = np.asarray(p.stage_dt, np.float64)
+    dsoc = np.asarray(p.stage_dsoc, np.float64)
+    no, nu = cost.shape[2], cost.shape[3]
+    m = np.zeros((n + 1, nv, ns, nt), bool)
+    ii = node_weights(np.array([(v0 - v[0]) / dv]), nv)
+    si = node_weights(np.array([(soc0 - sg[0]) / ds]), ns)
+    ti = node_weights(np.array([(t0 - tg[0]) / dtg]), nt)
+    for i in {int(ii[0][0]), int(ii[1][0])}:
+        for s in {int(si[0][0]), int(si[1][0])}:
+            for t in {int(ti[0][0]), int(ti[1][0])}:
+                m[0, i, s, t] = True
+    wl, wl2, ww, wf, wst = index_weights(np.array([float(p.wait_dsoc) / ds]), ns)
+    for k in range(n + 1):
+        m[k] &= fin[k]
+        if k == n:
+            break
+        if np.isfinite(p.wait_cost_at(k)) and vmax[k] >= 0:  # waits at v = 0, forward in t
+            sv = np.zeros(ns, bool)
+            sv[int(wf[0]):int(wst[0])] = True
+            for t in range(nt - 1):
+                if not lead_ok[k, 0, t]:
+                    continue
+                src = m[k, 0, :, t] & sv
+                if src.any():
+                    for d in {int(wl[0]), int(wl2[0])}:
+                        lo, hi = max(0, -d), min(ns, ns - d)
+                        m[k, 0, lo + d:hi + d, t + 1] |= src[lo:hi] & fin[k, 0, lo + d:hi + d, t + 1]
+        pk = int(prof[k])
+        for i in range(min(nv - 1, int(vmax[k])) + 1):
+            src_i = m[k, i] & move_ok[k][None, :] & lead_ok[k, i][None, :]
+            if not src_i.any():
+                continue
+            for o in range(no):
+                j = i + int(p.offset_min) + o
+                if j < 0 or j > vmax[k + 1] or not np.isfinite(sdt[pk, i, o]):
+                    continue
+                tl, tl2, _, tf, tstop = index_weights(np.array([sdt[pk, i, o] / dtg]), nt)
+                for u in range(nu):
+                    if not np.isfinite(cost[pk, i, o, u]):
+                        continue
+                    sl, sl2, _, sf, sstop = index_weights(np.array([dsoc[pk, i, o, u] / ds]), ns)
+                    src = np.zeros_like(src_i)
+                    src[int(sf[0]):int(sstop[0]), int(tf[0]):int(tstop[0])] = \
+                        src_i[int(sf[0]):int(sstop[0]), int(tf[0]):int(tstop[0])]
+                    if not src.any():
+                        continue
+                    for a in {int(sl[0]), int(sl2[0])}:
+                        for b in {int(tl[0]), int(tl2[0])}:
+                            _or_shifted(m[k + 1, j], src, a, b)
+    return m & fin
 
 
 @dataclass(frozen=True)

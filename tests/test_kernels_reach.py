@@ -218,3 +218,29 @@ def test_per_boundary_wait_cost_forbids_standing_where_it_is_inf():
             ro = rollout(q, red, *start)
             assert not np.any(ro.wait_s[1::2] > 0)
     assert used > 0
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_read_closure_is_exact_and_inside_the_reach_bands(seed):
+    """The floor of benchmarks/reach_floor.py: sweeping only the closure nodes gives the full
+    sweep's J on them (so at the start), and the reach bands contain every closure node."""
+    from ecotai.kernels.reach import read_closure
+    from ecotai.kernels.tables import lead_ok_mask, move_ok_mask
+
+    rng = np.random.default_rng(300 + seed)
+    start = None
+    while start is None:
+        p = random_shortterm(rng, nv=10, ns=7, nt=30, n_stages=5, dt_grid_s=0.5, p_infeasible=0.05)
+        full = reference.solve_shortterm(p)
+        start = _feasible_start(p, full, rng, off_grid=bool(seed % 2))
+    n, nt = p.n_stages, len(p.t_grid)
+    cl = read_closure(p, full.J, *start)
+    assert cl[0].any() and cl[:n].sum() < np.isfinite(full.J[:n]).sum()
+    lead_ok, move_ok = lead_ok_mask(p), move_ok_mask(p)
+    J = np.where(cl, full.J, np.inf)  # the closure's terminal values; the stages are swept below
+    for k in range(n - 1, -1, -1):
+        jk, _ = reference.shortterm_stage(p, k, J[k + 1], move_ok[k], lead_ok[k])
+        J[k] = np.where(cl[k], jk, np.inf)
+    np.testing.assert_array_equal(J[0][cl[0]], full.J[0][cl[0]])
+    reach = reachable_set(p, *start)
+    assert not (cl & ~reach.mask(nt)[:, :, None, :]).any()
