@@ -86,6 +86,8 @@ class _Trip:
         self.target_id: str | None = None
         self.allway: dict[str, AllWayStop] = {}
         """Arrival order per all-way stop, kept from the ego's arrival in its stop zone until the next."""
+        self.allway_line_m = 0.0
+        """Route position of the stop line of the all-way stop in ``allway`` [m]."""
         self.hold_cross = False
         """The ego is driven from outside (not by SUMO): the cross cars that owe it its turn at an
         all-way stop are held at their lines (``AllWayStop.yields``; SUMO's drivers do not see its
@@ -100,6 +102,7 @@ class _Trip:
             ego_lane = next((ln for ln in self.rm.lane_offsets if ln.endswith(f"__{stop.id}_0")), "")
             geo = (junction_conflict(ls, ego_lane, (f"{stop.id}_sb_in_0", f"{stop.id}_nb_in_0"))
                    or ConflictGeometry(crossing_length_m(self.rm.lane_offsets, line)))
+            self.allway_line_m = line
             aw = self.allway[stop.id] = AllWayStop(stop.id, geo, self.scen.ego_length_m,
                                                    self.scen.stop_speed_mps, self.scen.stop_zone_m,
                                                    cross_yields=self.hold_cross)
@@ -113,16 +116,15 @@ class _Trip:
         near = stop_sign_near(self.scen, x_m)
         cross = None if near is None else self.right_of_way(ls, near, t_s, x_m, v_mps)
         events = []
-        for stop_id, aw in self.allway.items():
-            line = self.rm.stop_lines.get(stop_id, next(s.position_m for s in self.scen.stop_signs if s.id == stop_id))
-            hold, release = aw.yields(t_s, line - x_m, v_mps)
+        for aw in self.allway.values():
+            hold, release = aw.yields(t_s, self.allway_line_m - x_m, v_mps)
             for vid, speed, what in [(v, 0.0, "held at its line: it owes the ego its turn") for v in hold] + \
                     [(v, -1.0, "released") for v in release]:
                 try:
                     ls.vehicle.setSpeed(vid, speed)
                 except ls.TraCIException:
                     continue  # it has left the network
-                events.append(Event(t_s, x_m, "cross_yield", f"{vid} at {stop_id} {what}", vid))
+                events.append(Event(t_s, x_m, "cross_yield", f"{vid} at {aw.junction_id} {what}", vid))
         return cross, events
 
     def step_lead_noise(self, ls, present: set[str]) -> None:
