@@ -37,19 +37,11 @@ from ecotai.drivers import human_driver
 from ecotai.errors import EcotaiError
 from ecotai.scenario import Scenario
 from ecotai.sim import sumo as S
-from ecotai.sim.allway import AllWayStop, ConflictGeometry, RightOfWay, crossing_length_m
 from ecotai.sim.hooks import RunLog
 from ecotai.sim.monitors import Event, SafetyMonitor
 from ecotai.sim.network import RouteMap, build_network
-from ecotai.sim.sensors import (
-    VehicleState,
-    cross_cars,
-    junction_conflict,
-    observe,
-    radar_target,
-    read_vehicle,
-    stop_sign_near,
-)
+from ecotai.sim.sensors import VehicleState, observe, radar_target, read_vehicle
+from ecotai.sim.stopsigns import StopSignJunctions
 
 INSERT_TIMEOUT_S = 120.0
 """Longest wait for SUMO to insert the ego after its departure time [s]."""
@@ -84,48 +76,8 @@ class _Trip:
         self.keep_lanes = scen.network.net_file is not None and not scen.traffic.lane_changes
         self.radar_lanes = set(rm.driving_lanes or rm.lane_offsets)
         self.target_id: str | None = None
-        self.allway: dict[str, AllWayStop] = {}
-        """Arrival order per all-way stop, kept from the ego's arrival in its stop zone until the next."""
-        self.allway_line_m = 0.0
-        """Route position of the stop line of the all-way stop in ``allway`` [m]."""
-        self.hold_cross = False
-        """The ego is driven from outside (not by SUMO): the cross cars that owe it its turn at an
-        all-way stop are held at their lines (``AllWayStop.yields``; SUMO's drivers do not see its
-        request)."""
-
-    def right_of_way(self, ls, stop, t_s: float, x_m: float, v_mps: float) -> RightOfWay:
-        """The right-of-way judgement at stop sign ``stop`` (the ego's front at ``x_m``, speed ``v_mps``)."""
-        line = self.rm.stop_lines.get(stop.id, stop.position_m)
-        aw = self.allway.get(stop.id)
-        if aw is None:
-            self.allway.clear()  # the previous stop's order is done with
-            ego_lane = next((ln for ln in self.rm.lane_offsets if ln.endswith(f"__{stop.id}_0")), "")
-            geo = (junction_conflict(ls, ego_lane, (f"{stop.id}_sb_in_0", f"{stop.id}_nb_in_0"))
-                   or ConflictGeometry(crossing_length_m(self.rm.lane_offsets, line)))
-            self.allway_line_m = line
-            aw = self.allway[stop.id] = AllWayStop(stop.id, geo, self.scen.ego_length_m,
-                                                   self.scen.stop_speed_mps, self.scen.stop_zone_m,
-                                                   cross_yields=self.hold_cross)
-        cars = cross_cars(ls, stop.id, S.EGO_ID, self.rm.lane_offsets, aw.params.watch_m)
-        return aw.update(t_s, line - x_m, v_mps, cars)
-
-    def cross_step(self, ls, t_s: float, x_m: float, v_mps: float) -> tuple[RightOfWay | None, list[Event]]:
-        """The right-of-way judgement at the stop sign near the ego's front ``x_m`` (None: none near),
-        and, with ``hold_cross``, the cross cars held at or released from their lines this step (as
-        ``cross_yield`` events)."""
-        near = stop_sign_near(self.scen, x_m)
-        cross = None if near is None else self.right_of_way(ls, near, t_s, x_m, v_mps)
-        events = []
-        for aw in self.allway.values():
-            hold, release = aw.yields(t_s, self.allway_line_m - x_m, v_mps)
-            for vid, speed, what in [(v, 0.0, "held at its line: it owes the ego its turn") for v in hold] + \
-                    [(v, -1.0, "released") for v in release]:
-                try:
-                    ls.vehicle.setSpeed(vid, speed)
-                except ls.TraCIException:
-                    continue  # it has left the network
-                events.append(Event(t_s, x_m, "cross_yield", f"{vid} at {aw.junction_id} {what}", vid))
-        return cross, events
+        self.stops = StopSignJunctions(scen, rm)
+        """The all-way stops' right of way (``hold_cross`` set for an ego driven from outside)."""
 
     def step_lead_noise(self, ls, present: set[str]) -> None:
         if S.LEAD_ID in present:
@@ -178,7 +130,7 @@ def run_simulation(scenario: Scenario, controller, departure_index: int = 0, rec
     driver = getattr(controller, "sumo_driver", None) if sumo_driven else None
     if sumo_driven and driver is None:
         raise EcotaiError(f"controller {controller.name!r} uses the SUMO driver but gave no sumo_driver")
-    trip.hold_cross = not sumo_driven
+    trip.stops.hold_cross = not sumo_driven
     plant = _make_plant(vehicle)
     ego_noise = (S.driver_noise(driver.driver, scenario, departure_index, 2)
                  if driver is not None and driver.speed_noise else None)
@@ -290,8 +242,8 @@ def _loop(ls, trip, controller, plant, st0, ego_noise, sumo_driven, mon, lead_mo
     k = 0
     tls = [(sig, rm.tls_ids[sig.id], rm.tls_link_index[sig.id]) for sig in scen.signals]
     while True:
-        if trip.hold_cross or k % n_ctrl == 0:  # every step while cross cars may be held
-            cross, held = trip.cross_step(ls, t_now, st.position_m, st.speed_mps)
+        if trip.stops.hold_cross or k % n_ctrl == 0:  # every step while cross cars may be held
+            cross, held = trip.stops.step(ls, t_now, st.position_m, st.speed_mps)
             mon.events.extend(held)
             for e in held:
                 log.event(e)
