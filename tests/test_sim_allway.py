@@ -154,3 +154,18 @@ def test_held_cars_go_first_when_the_ego_does_not_take_its_turn():
     r = _standing(aw, 11.1 + patience, [b])
     assert r.cross and r.rule == "first"  # "b" is now ahead in the order
     assert aw.yields(11.1 + patience, 1.5, 0.0) == ([], [])  # and not held again
+
+
+def test_major_road_cars_of_a_priority_stop_keep_their_speed_and_are_never_held():
+    aw = _yielding()
+    _standing(aw, 10.0)
+    near = CrossCar("m", 40.0, 12.0, stops=False)  # would stop comfortably, but it has no stop sign
+    reach, stops = cross_reach_s(near, P, GEO.cross_entry_m)
+    assert not stops and reach == pytest.approx(44.0 / 12.0)
+    r = _standing(aw, 11.0, [near])
+    assert r.cross and r.imminent and r.rule == "running" and "major road" in r.reason
+    far = CrossCar("m", 150.0, 12.0, stops=False)
+    assert not _standing(aw, 12.0, [far]).cross
+    queued = CrossCar("q", 0.5, 0.0, stops=False)  # standing at the junction: no place in the order
+    assert not _standing(aw, 13.0, [queued]).cross and aw.arrivals_s == {}
+    assert aw.yields(13.0, 1.5, 0.0) == ([], [])

@@ -271,3 +271,31 @@ def test_a_route_with_no_driving_lane_through(tmp_path):
                    cwd=tmp_path, check=True, capture_output=True, timeout=120)
     _bad(["scenario", "import", str(tmp_path / "n.net.xml"), "--from", "a", "--to", "c"], tmp_path / "n.toml",
          "no driving lane of edge 'a' continues to 'b'")
+
+
+def test_eco_sees_and_holds_the_cross_approaches_of_an_imported_all_way_stop(imported, tmp_path):
+    """S is an all-way stop of the user's network: its cross approaches (Sn_in, Ss_in) are read
+    like the suite's (any incoming edge but the ego's own), so cross cars that stop after the
+    ego are held for it and the ego crosses between the others without contact."""
+    from test_eco_controller import FAST
+
+    from ecotai.controllers.eco import EcoController
+    from ecotai.sim import run_simulation
+
+    net_file, out, _info, _err = imported
+    rou = tmp_path / "cross.rou.xml"
+    rou.write_text(
+        '<routes>\n  <route id="nb" edges="Ss_in Sn_out"/>\n  <route id="sb" edges="Sn_in Ss_out"/>\n'
+        '  <flow id="xn" route="nb" begin="0" end="400" period="7" departSpeed="max"/>\n'
+        '  <flow id="xs" route="sb" begin="2" end="400" period="7" departSpeed="max"/>\n</routes>\n')
+    text = out.read_text().replace('net_file = "t.net.xml"', f'net_file = "{net_file}"')
+    text += f'\n[lead]\nenabled = false\n\n[traffic]\nroute_files = ["{rou}"]\n'
+    toml = tmp_path / "cross.toml"
+    toml.write_text(text)
+    res = run_simulation(load_scenario(toml), EcoController(predictor="cv", settings=FAST), 0)
+    m = res.summary
+    assert m["completed"], m
+    assert (m["collisions"], m["red_light_violations"], m["stop_sign_violations"]) == (0, 0, 0)
+    held = [e for e in res.events if e.kind == "cross_yield"]
+    assert any("held" in e.detail and " at S " in e.detail for e in held), [e.detail for e in res.events]
+    assert sum("held" in e.detail for e in held) == sum("released" in e.detail for e in held)

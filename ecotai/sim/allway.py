@@ -18,8 +18,10 @@ The rules, in order (the first that applies is the reason):
 
 1. a cross car inside the junction blocks (always; *imminent*);
 2. a cross car that is still approaching but can no longer stop at its line
-   at ``cross_stop_decel_mps2`` is about to run into the junction: it blocks
-   if it reaches the line before the ego has cleared (*imminent*);
+   at ``cross_stop_decel_mps2`` is about to run into the junction, and so is
+   one on the major road of a priority stop (``CrossCar.stops`` False): it
+   blocks if it reaches the line at its speed before the ego has cleared
+   (*imminent*);
 3. a cross car that stopped at its line before the ego stopped at its own
    goes first (first come, first served);
 4. with ``cross_yields`` (the co-simulation makes the cross drivers keep
@@ -119,6 +121,10 @@ class CrossCar:
     """Speed [m/s]."""
     in_junction: bool = False
     """Its front is inside the junction (on an internal lane) [-]."""
+    stops: bool = True
+    """Its approach has a stop sign (every approach of an all-way stop; the minor ones of a
+    priority stop). False: the major road of a priority stop, whose cars keep their speed through
+    the junction, never take a place in the arrival order and are never held [-]."""
 
 
 @dataclass(frozen=True)
@@ -158,8 +164,8 @@ def cross_reach_s(car: CrossCar, p: AllWayParams, entry_m: float = 0.0) -> tuple
     ``cross_min_wait_s`` and accelerates at ``cross_accel_mps2``; one that cannot keeps its speed."""
     v, d = car.speed_mps, max(car.to_line_m, 0.0)
     if v <= p.standing_mps:
-        return math.inf, True
-    stops = d > 0 and v * v / (2.0 * d) <= p.cross_stop_decel_mps2
+        return math.inf, car.stops
+    stops = car.stops and d > 0 and v * v / (2.0 * d) <= p.cross_stop_decel_mps2
     if not stops:
         return (d + entry_m) / v, False
     return 2.0 * d / v + p.cross_min_wait_s + clear_time_s(entry_m, p.cross_accel_mps2), True
@@ -208,7 +214,7 @@ class AllWayStop:
         seen = set()
         for c in cars:
             seen.add(c.vehicle_id)
-            if (c.vehicle_id not in self.arrivals_s and not c.in_junction
+            if (c.vehicle_id not in self.arrivals_s and not c.in_junction and c.stops
                     and c.speed_mps <= p.standing_mps and c.to_line_m <= p.at_line_m):
                 self.arrivals_s[c.vehicle_id] = t_s
         for vid in [v for v in self.arrivals_s if v not in seen]:  # gone: through the junction
@@ -233,7 +239,8 @@ class AllWayStop:
             reach, stops = cross_reach_s(c, p, entry)
             if not stops and reach < need:
                 return RightOfWay(True, True, f"{c.vehicle_id} ({c.speed_mps:.1f} m/s, {c.to_line_m:.1f} m out) "
-                                              f"cannot stop at its line and reaches it in {reach:.1f} s; "
+                                              + ("cannot stop at its line" if c.stops else "has the major road")
+                                              + f" and reaches it in {reach:.1f} s; "
                                               f"the ego needs {need:.1f} s to clear", "running")
         owes = self.cross_yields and self.ego_arrival_s is not None
         if owes:

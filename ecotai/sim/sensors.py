@@ -102,15 +102,26 @@ def next_stop_sign(scen: Scenario, ego_front_m: float, satisfied: set[str]) -> f
 
 
 def cross_cars(ls, junction_id: str, ego_id: str, own_lanes=(), watch_m: float = 150.0) -> tuple[CrossCar, ...]:
-    """The cross-street vehicles at all-way stop ``junction_id``, for :class:`ecotai.sim.allway.AllWayStop`.
+    """The other approaches' vehicles at stop-controlled junction ``junction_id``, for
+    :class:`ecotai.sim.allway.AllWayStop`.
 
-    Those on a cross approach (``<id>_sb_in``, ``<id>_nb_in``) within ``watch_m`` of its stop line
-    (the end of the lane) [m], and every vehicle but the ego inside the junction (on one of its
-    internal lanes ``:<id>_…``) except on ``own_lanes``, the ego's own path (a lead car ahead
-    there is the radar's, not cross traffic).
+    Those on an incoming edge of the junction other than the ego's own approach (any edge with a
+    lane in ``own_lanes``, the ego's path) within ``watch_m`` of its stop line (the end of the
+    lane) [m] — the suite's ``<id>_sb_in`` / ``<id>_nb_in``, or any approach of an imported
+    network; each marked ``stops`` unless its lane has a link with priority through the junction
+    (the major road of a ``priority_stop``, which does not stop) — and every vehicle but the ego
+    inside the junction (on one of its internal lanes ``:<id>_…``) except on ``own_lanes`` (a lead
+    car ahead there is the radar's, not cross traffic).
     """
     out = []
-    for edge in (f"{junction_id}_sb_in", f"{junction_id}_nb_in"):
+    own = set(own_lanes)
+    own_edges = {ln.rsplit("_", 1)[0] for ln in own}
+    try:
+        edges = [e for e in ls.junction.getIncomingEdges(junction_id) if e not in own_edges]
+    except ls.TraCIException:
+        edges = []
+    major: dict[str, bool] = {}
+    for edge in edges:
         try:
             vids = ls.edge.getLastStepVehicleIDs(edge)
         except ls.TraCIException:
@@ -119,9 +130,10 @@ def cross_cars(ls, junction_id: str, ego_id: str, own_lanes=(), watch_m: float =
             lane = ls.vehicle.getLaneID(vid)
             d = ls.lane.getLength(lane) - ls.vehicle.getLanePosition(vid)
             if d <= watch_m:
-                out.append(CrossCar(vid, d, ls.vehicle.getSpeed(vid)))
+                if lane not in major:
+                    major[lane] = any(link[1] for link in ls.lane.getLinks(lane))
+                out.append(CrossCar(vid, d, ls.vehicle.getSpeed(vid), stops=not major[lane]))
     internal = f":{junction_id}_"
-    own = set(own_lanes)
     for vid in ls.vehicle.getIDList():
         if vid == ego_id or not ls.vehicle.getRoadID(vid).startswith(internal):
             continue
