@@ -18,11 +18,16 @@ from ecotai.cli.common import echo_json
               help="Plant time step [s] (>= 10 Hz).")
 @click.option("--soc", "soc_start", type=click.FloatRange(0.0, 1.0), default=None,
               help="Initial SoC [-] (default: the vehicle's battery.soc_initial).")
+@click.option("--roll-within", "roll_within", type=click.FloatRange(0.05, 2.0), default=None, is_flag=False,
+              flag_value=0.6, metavar="[M/S]",
+              help="While the car sails, the driver keeps the pedals released as long as the speed stays "
+                   "within this much of the trace (bare: 0.6 m/s, inside the EPA's 2 mph); default: the "
+                   "PI driver follows the trace at every step.")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 @click.option("--record", "record", is_flag=False, flag_value="", default=None, metavar="PATH.rrd",
               help="Write a Rerun recording (bare --record: recordings/cycle_NAME.rrd).")
 def cycle(name: str, no_bsg: bool, no_sail: bool, vehicle_path: Path | None, dt_s: float, soc_start: float | None,
-          as_json: bool, record: str | None) -> None:
+          roll_within: float | None, as_json: bool, record: str | None) -> None:
     """Drive the EPA cycle NAME (udds, hwfet, us06) with the PI driver and the forward plant.
 
     Prints distance, fuel [g], L/100 km, mpg, SoC start/end, SoC-corrected fuel and the
@@ -34,6 +39,7 @@ def cycle(name: str, no_bsg: bool, no_sail: bool, vehicle_path: Path | None, dt_
       ecotai cycle udds
       ecotai cycle us06 --no-bsg --json
       ecotai cycle hwfet --no-sail
+      ecotai cycle udds --roll-within --json       # a driver who lets the sailing car roll
       ecotai cycle udds --record recordings/udds.rrd
     """
     from ecotai.cycles import load_cycle, run_cycle
@@ -61,8 +67,10 @@ def cycle(name: str, no_bsg: bool, no_sail: bool, vehicle_path: Path | None, dt_
             rec.static_json("run/settings", {"command": "cycle", "cycle": cyc.name, "bsg": params.bsg.enabled,
                                              "sail": params.sail.enabled,
                                              "vehicle": str(vehicle_path or "default"), "dt_s": dt_s,
+                                             "roll_within_mps": roll_within,
                                              "vehicle_name": params.name})
-        run = run_cycle(params, cyc, dt_s=dt_s, soc_start=soc_start, progress=True, recorder=rec)
+        run = run_cycle(params, cyc, dt_s=dt_s, soc_start=soc_start, progress=True, recorder=rec,
+                        roll_within_mps=roll_within)
         s = dict(run.summary)
         if rec is not None:
             s["recording"] = str(rec.path)

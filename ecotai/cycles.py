@@ -123,9 +123,23 @@ def fuel_l_per_100km(params, fuel_g: float, distance_m: float) -> float:
     return fuel_g / 1e3 / params.engine.fuel_density_kgpl / (distance_m / 1e5)
 
 
+#: The speed tolerance of an EPA dynamometer test around the trace (40 CFR 86.115-78: 2 mph) [m/s].
+EPA_TRACE_TOLERANCE_MPS = 2.0 * 0.44704
+#: ``ecotai cycle --roll-within``'s default band [m/s]: the EPA tolerance less what ending a roll
+#: adds before the car follows the trace again (the restart's 0.5 s re-engagement without traction
+#: and the PI driver's catch-up), so that the speed stays within the EPA tolerance throughout.
+ROLL_BAND_MPS = 0.6
+
+
 def run_cycle(params, cycle: Cycle, dt_s: float = 0.1, soc_start: float | None = None,
-              progress: bool = False, recorder=None) -> CycleRun:
-    """Drive ``cycle`` with ``EgoVehicle(params)`` at ``dt_s`` and summarize it."""
+              progress: bool = False, recorder=None, roll_within_mps: float | None = None) -> CycleRun:
+    """Drive ``cycle`` with ``EgoVehicle(params)`` at ``dt_s`` and summarize it.
+
+    ``roll_within_mps``: while the car sails, the driver keeps the pedals released for as long
+    as its speed stays within this much of the trace (``EgoVehicle.step(roll=True)``); None: the
+    PI driver follows the trace at every step. A driver who presses the pedal whenever the trace
+    falls slower than the coast-down ends every sail within a second (the strict default); the
+    EPA's own tolerance (``EPA_TRACE_TOLERANCE_MPS``) is the band a test driver may use."""
     from ecotai.vehicle import EgoVehicle
     from ecotai.vehicle.road_load import road_load_force_n
 
@@ -163,7 +177,9 @@ def run_cycle(params, cycle: Cycle, dt_s: float = 0.1, soc_start: float | None =
         target = float(np.interp(t_next, t_rel, cycle.speed_mps))
         grade = float(np.interp(t_next - dt_s, t_rel, cycle.grade))
         v_prev = float(cols["speed_mps"][i - 1])
-        st = ego.step(target, dt_s, grade)
+        roll = (roll_within_mps is not None and bool(ego.state.sailing)
+                and abs(v_prev - target) <= roll_within_mps)
+        st = ego.step(target, dt_s, grade, roll=roll)
         put(i, st, target)
         # Power at the wheels over the step: net wheel force (inertia + road load) x mean speed.
         f_net = m_eff * st.accel_mps2 + float(road_load_force_n(params.body, v_prev, grade))
@@ -182,6 +198,7 @@ def run_cycle(params, cycle: Cycle, dt_s: float = 0.1, soc_start: float | None =
                    trace_miss=cols.pop("trace_miss").astype(bool), gear=cols.pop("gear").astype(int),
                    sailing=cols.pop("sailing").astype(bool), sail_events=ego.state.sail_events, **cols)
     run.summary = summarize(params, run)
+    run.summary["driver_rolls_within_mps"] = roll_within_mps
     return run
 
 

@@ -225,3 +225,25 @@ def test_bad_sail_thresholds_are_one_line_exit_2(tmp_path, text, words):
     assert len(lines) == 1 and lines[0].startswith("Error:"), res.output
     for w in words:
         assert w in lines[0], lines[0]
+
+
+@pytest.mark.parametrize("name", ["udds", "hwfet"])
+def test_a_driver_who_lets_the_car_roll_gets_sailing_s_saving_within_the_trace_tolerance(name):
+    """The strict PI driver presses the pedal whenever the trace falls slower than the coast-down,
+    so its sails last about a second; one who keeps the pedals released while the speed stays
+    within --roll-within of the trace sails longer and uses less fuel per km than the same car
+    without sailing, and the speed never leaves the EPA's 2 mph around the trace."""
+    import numpy as np
+
+    from ecotai.cycles import EPA_TRACE_TOLERANCE_MPS, ROLL_BAND_MPS, load_cycle, run_cycle
+
+    strict = _cycle_json(name)
+    off = _cycle_json(name, "--no-sail")
+    roll = _cycle_json(name, "--roll-within")
+    assert roll["driver_rolls_within_mps"] == ROLL_BAND_MPS and strict["driver_rolls_within_mps"] is None
+    assert roll["sail_time_s"] > 2 * strict["sail_time_s"]
+    assert roll["fuel_soc_corrected_l_per_100km"] < off["fuel_soc_corrected_l_per_100km"] * (1 - 0.01)
+    # a car that cannot sail never rolls: the rolling driver is then the strict one
+    assert _cycle_json(name, "--no-sail", "--roll-within")["fuel_g"] == off["fuel_g"]
+    run = run_cycle(P, load_cycle(name), roll_within_mps=ROLL_BAND_MPS)
+    assert np.max(np.abs(run.speed_mps - run.target_mps)) < EPA_TRACE_TOLERANCE_MPS

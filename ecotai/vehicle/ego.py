@@ -46,11 +46,20 @@ class EgoVehicle:
         return self.plant.state
 
     def step(self, target_speed_mps: float, dt_s: float, grade: float = 0.0,
-             bsg_torque_nm: float | None = None, sail: bool = False) -> PlantState:
+             bsg_torque_nm: float | None = None, sail: bool = False, roll: bool = False) -> PlantState:
         """Advance ``dt_s`` seconds toward ``target_speed_mps``; ``sail``: the controller's
-        command to sail (``ForwardPlant.step``)."""
+        command to sail (``ForwardPlant.step``); ``roll``: the driver keeps both pedals released
+        over this step (no wheel force: the car coasts; the PI integral is left as it is), as a
+        driver lets a sailing car roll while its speed stays close enough to the target."""
         if not dt_s > 0:
             raise ValueError("dt_s must be positive")
+        if roll:
+            n = max(1, math.ceil(dt_s / MAX_PLANT_STEP_S - 1e-9))
+            for _ in range(n):
+                a_cmd = float(road_load.acceleration_mps2(self.params.body, 0.0, self.plant.speed_mps, grade))
+                st = self.plant.step(a_cmd, dt_s / n, grade, self.ecm, bsg_torque_nm, sail=sail)
+            self.driver.prev_target_mps = float(target_speed_mps)
+            return st
         n = max(1, math.ceil(dt_s / MAX_PLANT_STEP_S - 1e-9))
         h = dt_s / n
         prev = self.driver.prev_target_mps
