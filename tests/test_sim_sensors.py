@@ -17,7 +17,7 @@ def _ls(vehicles: dict[str, dict], lane_length: float = 200.0, shapes: dict | No
         pass
 
     def on_edge(edge):
-        if edge not in {"j_sb_in", "j_nb_in"}:
+        if edge not in {"j_sb_in", "j_nb_in", "j_wb_in", "main_in"}:
             raise TraCIException(edge)
         return [v for v, d in vehicles.items() if d["edge"] == edge]
 
@@ -33,9 +33,18 @@ def _ls(vehicles: dict[str, dict], lane_length: float = 200.0, shapes: dict | No
         getRoadID=lambda v: vehicles[v]["edge"],
         getIDList=lambda: list(vehicles),
     )
-    lane = SimpleNamespace(getLength=lambda ln: lane_length, getShape=shape, getWidth=lambda ln: 3.2)
+    def links(lane):  # (to lane, has priority, ...): j_wb_in is the major road of a priority stop
+        return [("out_0", lane == "j_wb_in_0", True, True, ":j_1_0", "M" if lane == "j_wb_in_0" else "w", "s", 10.0)]
+
+    def incoming(junction):
+        if junction != "j":
+            raise TraCIException(junction)
+        return ["main_in", "j_sb_in", "j_nb_in", "j_wb_in", ":j_w0"]
+
+    lane = SimpleNamespace(getLength=lambda ln: lane_length, getShape=shape, getWidth=lambda ln: 3.2,
+                           getLinks=links)
     return SimpleNamespace(TraCIException=TraCIException, edge=SimpleNamespace(getLastStepVehicleIDs=on_edge),
-                           vehicle=veh, lane=lane)
+                           vehicle=veh, lane=lane, junction=SimpleNamespace(getIncomingEdges=incoming))
 
 
 EGO = {"edge": "main_in", "pos": 195.0, "speed": 0.0}
@@ -46,10 +55,21 @@ def test_cross_cars_on_the_approaches_and_in_the_junction():
             "near": {"edge": "j_nb_in", "pos": 190.0, "speed": 6.0},
             "inside": {"edge": ":j_0", "pos": 3.0, "speed": 4.0},
             "lead": {"edge": ":j_5", "pos": 2.0, "speed": 5.0}}  # ahead on the ego's own path
-    got = {c.vehicle_id: c for c in cross_cars(_ls(cars), "j", "ego", own_lanes={":j_5_0"}, watch_m=150.0)}
-    assert set(got) == {"near", "inside"}
+    got = {c.vehicle_id: c for c in cross_cars(_ls(cars), "j", "ego", own_lanes={":j_5_0", "main_in_0"},
+                                               watch_m=150.0)}
+    assert set(got) == {"near", "inside"}  # not the ego on its own approach, not the lead on its path
     assert got["near"].to_line_m == pytest.approx(10.0) and got["near"].speed_mps == 6.0
-    assert not got["near"].in_junction and got["inside"].in_junction
+    assert not got["near"].in_junction and got["inside"].in_junction and got["near"].stops
+
+
+def test_every_incoming_edge_but_the_ego_s_is_an_approach_and_the_major_road_does_not_stop():
+    """An imported network's junction: its approaches are whatever edges come in (here j_wb_in,
+    the major road of a priority stop, beside the suite-like ones), not only <id>_sb_in/_nb_in."""
+    cars = {"ego": EGO, "major": {"edge": "j_wb_in", "pos": 150.0, "speed": 13.0},
+            "behind": {"edge": "main_in", "pos": 180.0, "speed": 2.0}}  # queued behind the ego
+    got = {c.vehicle_id: c for c in cross_cars(_ls(cars), "j", "ego", own_lanes={"main_in_0"})}
+    assert set(got) == {"major"} and not got["major"].stops and got["major"].to_line_m == pytest.approx(50.0)
+    assert cross_cars(_ls(cars), "nowhere", "ego", own_lanes={"main_in_0"}) == ()
 
 
 def test_junction_conflict_from_the_lane_shapes():
