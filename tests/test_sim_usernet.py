@@ -119,24 +119,29 @@ def test_retimed_light_uses_only_the_networks_own_phases(imported, tmp_path):
 
 
 @pytest.mark.slow
+def _with_routes(imported, tmp_path: Path, name: str, routes_xml: str):
+    """The imported scenario with the lead off and ``routes_xml`` as its traffic."""
+    net_file, out, _info, _err = imported
+    rou = tmp_path / f"{name}.rou.xml"
+    rou.write_text(routes_xml)
+    text = out.read_text().replace('net_file = "t.net.xml"', f'net_file = "{net_file}"')
+    text += f'\n[lead]\nenabled = false\n\n[traffic]\nroute_files = ["{rou}"]\n'
+    toml = tmp_path / f"{name}.toml"
+    toml.write_text(text)
+    return load_scenario(toml)
+
+
 def test_baseline_drives_the_multilane_route_with_its_own_traffic(imported, tmp_path):
     """Lead off; two cars from a route file ahead of the ego in its lane: the first turns off at J1,
     so the radar target changes to the second (an event), and the ego arrives without violations."""
     from ecotai.controllers import make_controller
     from ecotai.sim import run_simulation
 
-    net_file, out, _info, _err = imported
-    rou = tmp_path / "bg.rou.xml"
-    rou.write_text(
+    s = _with_routes(imported, tmp_path, "bg", (
         '<routes>\n  <vType id="bg" lcStrategic="-1" lcSpeedGain="0" lcKeepRight="0" lcCooperative="0"/>\n'
         '  <route id="r1" edges="AJ1 J1s_out"/>\n  <route id="r2" edges="AJ1 J1C1 C1C2 C2S SE"/>\n'
         '  <vehicle id="bg2" type="bg" depart="0" departLane="2" departPos="250" route="r2"/>\n'
-        '  <vehicle id="bg1" type="bg" depart="0" departLane="2" departPos="150" route="r1"/>\n</routes>\n')
-    text = out.read_text().replace('net_file = "t.net.xml"', f'net_file = "{net_file}"')
-    text += f'\n[lead]\nenabled = false\n\n[traffic]\nroute_files = ["{rou}"]\n'
-    toml = tmp_path / "bg.toml"
-    toml.write_text(text)
-    s = load_scenario(toml)
+        '  <vehicle id="bg1" type="bg" depart="0" departLane="2" departPos="150" route="r1"/>\n</routes>\n'))
     res = run_simulation(s, make_controller("baseline"), 0)
     m = res.summary
     assert m["completed"], m
@@ -282,17 +287,11 @@ def test_eco_sees_and_holds_the_cross_approaches_of_an_imported_all_way_stop(imp
     from ecotai.controllers.eco import EcoController
     from ecotai.sim import run_simulation
 
-    net_file, out, _info, _err = imported
-    rou = tmp_path / "cross.rou.xml"
-    rou.write_text(
+    scen = _with_routes(imported, tmp_path, "cross", (
         '<routes>\n  <route id="nb" edges="Ss_in Sn_out"/>\n  <route id="sb" edges="Sn_in Ss_out"/>\n'
         '  <flow id="xn" route="nb" begin="0" end="400" period="7" departSpeed="max"/>\n'
-        '  <flow id="xs" route="sb" begin="2" end="400" period="7" departSpeed="max"/>\n</routes>\n')
-    text = out.read_text().replace('net_file = "t.net.xml"', f'net_file = "{net_file}"')
-    text += f'\n[lead]\nenabled = false\n\n[traffic]\nroute_files = ["{rou}"]\n'
-    toml = tmp_path / "cross.toml"
-    toml.write_text(text)
-    res = run_simulation(load_scenario(toml), EcoController(predictor="cv", settings=FAST), 0)
+        '  <flow id="xs" route="sb" begin="2" end="400" period="7" departSpeed="max"/>\n</routes>\n'))
+    res = run_simulation(scen, EcoController(predictor="cv", settings=FAST), 0)
     m = res.summary
     assert m["completed"], m
     assert (m["collisions"], m["red_light_violations"], m["stop_sign_violations"]) == (0, 0, 0)
