@@ -247,3 +247,15 @@ def test_a_driver_who_lets_the_car_roll_gets_sailing_s_saving_within_the_trace_t
     assert _cycle_json(name, "--no-sail", "--roll-within")["fuel_g"] == off["fuel_g"]
     run = run_cycle(P, load_cycle(name), roll_within_mps=ROLL_BAND_MPS)
     assert np.max(np.abs(run.speed_mps - run.target_mps)) < EPA_TRACE_TOLERANCE_MPS
+
+
+def test_roll_band_out_of_range_is_one_line_exit_2():
+    res = CliRunner().invoke(cli, ["cycle", "udds", "--roll-within", "5"])
+    assert res.exit_code == 2
+    lines = [ln for ln in res.output.splitlines() if ln.startswith("Error:")]
+    assert len(lines) == 1 and "--roll-within" in lines[0] and "0.05<=x<=2.0" in lines[0], res.output
+    assert "Traceback" not in res.output
+    from ecotai.cycles import ROLL_BAND_MPS  # the CLI's bare --roll-within is this band
+
+    res = CliRunner().invoke(cli, ["cycle", "--help"])
+    assert f"bare: {ROLL_BAND_MPS:g} m/s" in " ".join(res.output.split())
