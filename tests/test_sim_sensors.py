@@ -43,7 +43,7 @@ def _ls(vehicles: dict[str, dict], lane_length: float = 200.0, shapes: dict | No
 
     lane = SimpleNamespace(getLength=lambda ln: lane_length, getShape=shape, getWidth=lambda ln: 3.2,
                            getLinks=links)
-    return SimpleNamespace(TraCIException=TraCIException, edge=SimpleNamespace(getLastStepVehicleIDs=on_edge),
+    return SimpleNamespace(TraCIException=TraCIException, edge=SimpleNamespace(getLastStepVehicleIDs=on_edge, getLaneNumber=lambda e: 1),
                            vehicle=veh, lane=lane, junction=SimpleNamespace(getIncomingEdges=incoming))
 
 

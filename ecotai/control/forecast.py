@@ -121,7 +121,7 @@ class Forecaster:
         the mean of the approaches it learned from, part of which met a red; held as a hard gap
         constraint, that slow-down made the plan give up a green the lead (and the ego behind
         it) could make. False without SPaT for that signal (beyond the ego's V2I range)."""
-        if self.green_pass_margin_s is None or obs.lead is None or obs.lead.speed_mps <= 0.1:
+        if self.green_pass_margin_s is None or obs.lead is None or obs.lead.speed_mps < self.standing_mps:
             return False
         xl = obs.position_m + obs.lead.gap_m
         ahead = [s for s in obs.signals if s.position_m > xl]

@@ -193,10 +193,15 @@ class AllWayStop:
     cross_yields: bool = False
     """The co-simulation holds the cross cars that owe the ego its turn (rule 4 of the module
     docstring, :meth:`yields`); False: nothing makes them yield (rule 5 only)."""
-    held_s: dict[str, float] = field(default_factory=dict)
-    """Cross car id -> when the co-simulation began to hold it at its line [s]."""
+    held: set[str] = field(default_factory=set)
+    """Cross cars the co-simulation holds at their lines now."""
     turn_since_s: float | None = None
     """Since when the standing ego has had its turn (the judgement ``clear``) [s]."""
+
+    @property
+    def turn_owed(self) -> bool:
+        """Rule 4 applies: the co-simulation keeps the arrival order and the ego has stopped here."""
+        return self.cross_yields and self.ego_arrival_s is not None
 
     def ego_clear_s(self, to_line_m: float) -> float:
         """Time the ego needs from standstill ``to_line_m`` short of the line until its rear has left
@@ -220,7 +225,7 @@ class AllWayStop:
         for vid in [v for v in self.arrivals_s if v not in seen]:  # gone: through the junction
             del self.arrivals_s[vid]
         r = self._judge(t_s, ego_to_line_m, cars)
-        if self.cross_yields and self.ego_arrival_s is not None and not r.cross:
+        if self.turn_owed and not r.cross:
             self.turn_since_s = t_s if self.turn_since_s is None else self.turn_since_s
         else:
             self.turn_since_s = None
@@ -242,11 +247,11 @@ class AllWayStop:
                                               + ("cannot stop at its line" if c.stops else "has the major road")
                                               + f" and reaches it in {reach:.1f} s; "
                                               f"the ego needs {need:.1f} s to clear", "running")
-        owes = self.cross_yields and self.ego_arrival_s is not None
+        owes = self.turn_owed
         if owes:
             for c in cars:
                 t_arr = self.arrivals_s.get(c.vehicle_id)
-                if (t_arr is not None and t_arr > self.ego_arrival_s and c.vehicle_id not in self.held_s
+                if (t_arr is not None and t_arr > self.ego_arrival_s and c.vehicle_id not in self.held
                         and not c.in_junction and c.speed_mps > p.standing_mps):
                     return RightOfWay(True, True, f"{c.vehicle_id} moves off its line ({c.speed_mps:.1f} m/s, "
                                                   f"{c.to_line_m:.1f} m out) though it owes the ego its turn",
@@ -288,22 +293,21 @@ class AllWayStop:
         Held are the cars that stopped at their lines after the ego (they owe it its turn). All are
         released once the ego's rear has cleared the junction, or when the ego has stood with its
         turn for ``yield_patience_s``: then they count as arrived before it and go first."""
-        if not self.cross_yields or self.ego_arrival_s is None:
+        if not self.turn_owed:
             return [], []
         cleared = ego_to_line_m < -(self.geometry.ego_clear_m + self.ego_length_m)
         waited = (self.turn_since_s is not None and t_s - self.turn_since_s >= self.params.yield_patience_s
                   and ego_speed_mps <= self.stop_speed_mps and ego_to_line_m >= 0.0)
         if cleared or waited:
-            release = list(self.held_s)
+            release = sorted(self.held)
             if waited:
                 for vid in release:  # their turn now: first in the arrival order
                     self.arrivals_s[vid] = self.ego_arrival_s - 1e-3
                 self.turn_since_s = None
-            self.held_s.clear()
+            self.held.clear()
             if cleared:
                 self.cross_yields = False  # done here: nothing more to hold
             return [], release
-        hold = [vid for vid, t in self.arrivals_s.items() if t > self.ego_arrival_s and vid not in self.held_s]
-        for vid in hold:
-            self.held_s[vid] = t_s
+        hold = [vid for vid, t in self.arrivals_s.items() if t > self.ego_arrival_s and vid not in self.held]
+        self.held.update(hold)
         return hold, []

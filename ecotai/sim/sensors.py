@@ -101,27 +101,47 @@ def next_stop_sign(scen: Scenario, ego_front_m: float, satisfied: set[str]) -> f
     return None
 
 
-def cross_cars(ls, junction_id: str, ego_id: str, own_lanes=(), watch_m: float = 150.0) -> tuple[CrossCar, ...]:
+@dataclass(frozen=True)
+class CrossApproaches:
+    """The approaches of a stop-controlled junction other than the ego's, read once per junction."""
+
+    edges: tuple[str, ...]
+    """Incoming edges of the junction other than the ego's own approach."""
+    major_lanes: frozenset[str]
+    """Their lanes with a priority link through the junction (the major road of a
+    ``priority_stop``: its cars do not stop)."""
+
+
+def cross_approaches(ls, junction_id: str, own_lanes=()) -> CrossApproaches:
+    """Every incoming edge of ``junction_id`` but the ego's own approach (any edge with a lane in
+    ``own_lanes``, the ego's path) — the suite's ``<id>_sb_in`` / ``<id>_nb_in``, or any approach
+    of an imported network — and which of their lanes have the major road (none when the
+    junction is not in the network)."""
+    own_edges = {ln.rsplit("_", 1)[0] for ln in own_lanes}
+    try:
+        edges = tuple(e for e in ls.junction.getIncomingEdges(junction_id)
+                      if e not in own_edges and not e.startswith(":"))
+    except ls.TraCIException:
+        return CrossApproaches((), frozenset())
+    lanes = [f"{e}_{k}" for e in edges for k in range(ls.edge.getLaneNumber(e))]
+    return CrossApproaches(edges, frozenset(ln for ln in lanes if any(link[1] for link in ls.lane.getLinks(ln))))
+
+
+def cross_cars(ls, junction_id: str, ego_id: str, own_lanes=(), watch_m: float = 150.0,
+               approaches: CrossApproaches | None = None) -> tuple[CrossCar, ...]:
     """The other approaches' vehicles at stop-controlled junction ``junction_id``, for
     :class:`ecotai.sim.allway.AllWayStop`.
 
-    Those on an incoming edge of the junction other than the ego's own approach (any edge with a
-    lane in ``own_lanes``, the ego's path) within ``watch_m`` of its stop line (the end of the
-    lane) [m] — the suite's ``<id>_sb_in`` / ``<id>_nb_in``, or any approach of an imported
-    network; each marked ``stops`` unless its lane has a link with priority through the junction
-    (the major road of a ``priority_stop``, which does not stop) — and every vehicle but the ego
-    inside the junction (on one of its internal lanes ``:<id>_…``) except on ``own_lanes`` (a lead
-    car ahead there is the radar's, not cross traffic).
+    Those on ``approaches`` (default: :func:`cross_approaches`, read now) within ``watch_m`` of
+    their stop line (the end of the lane) [m], each marked ``stops`` unless it is on a major-road
+    lane, and every vehicle but the ego inside the junction (on one of its internal lanes
+    ``:<id>_…``) except on ``own_lanes`` (a lead car ahead there is the radar's, not cross
+    traffic).
     """
+    if approaches is None:
+        approaches = cross_approaches(ls, junction_id, own_lanes)
     out = []
-    own = set(own_lanes)
-    own_edges = {ln.rsplit("_", 1)[0] for ln in own}
-    try:
-        edges = [e for e in ls.junction.getIncomingEdges(junction_id) if e not in own_edges]
-    except ls.TraCIException:
-        edges = []
-    major: dict[str, bool] = {}
-    for edge in edges:
+    for edge in approaches.edges:
         try:
             vids = ls.edge.getLastStepVehicleIDs(edge)
         except ls.TraCIException:
@@ -130,14 +150,12 @@ def cross_cars(ls, junction_id: str, ego_id: str, own_lanes=(), watch_m: float =
             lane = ls.vehicle.getLaneID(vid)
             d = ls.lane.getLength(lane) - ls.vehicle.getLanePosition(vid)
             if d <= watch_m:
-                if lane not in major:
-                    major[lane] = any(link[1] for link in ls.lane.getLinks(lane))
-                out.append(CrossCar(vid, d, ls.vehicle.getSpeed(vid), stops=not major[lane]))
+                out.append(CrossCar(vid, d, ls.vehicle.getSpeed(vid), stops=lane not in approaches.major_lanes))
     internal = f":{junction_id}_"
     for vid in ls.vehicle.getIDList():
         if vid == ego_id or not ls.vehicle.getRoadID(vid).startswith(internal):
             continue
-        if ls.vehicle.getLaneID(vid) not in own:
+        if ls.vehicle.getLaneID(vid) not in own_lanes:
             out.append(CrossCar(vid, 0.0, ls.vehicle.getSpeed(vid), in_junction=True))
     return tuple(out)
 

@@ -18,7 +18,13 @@ from ecotai.sim import sumo as S
 from ecotai.sim.allway import AllWayStop, ConflictGeometry, RightOfWay, crossing_length_m
 from ecotai.sim.monitors import Event
 from ecotai.sim.network import RouteMap
-from ecotai.sim.sensors import cross_cars, junction_conflict, stop_sign_near
+from ecotai.sim.sensors import (
+    CrossApproaches,
+    cross_approaches,
+    cross_cars,
+    junction_conflict,
+    stop_sign_near,
+)
 
 
 class StopSignJunctions:
@@ -32,6 +38,8 @@ class StopSignJunctions:
         """The all-way stop the ego is at or last was at."""
         self.line_m = 0.0
         """Route position of ``current``'s stop line [m]."""
+        self.approaches = CrossApproaches((), frozenset())
+        """``current``'s other approaches (read from the network once per junction)."""
 
     def _stop(self, ls, stop) -> AllWayStop:
         if self.current is None or self.current.junction_id != stop.id:  # the previous one is done with
@@ -40,6 +48,7 @@ class StopSignJunctions:
             geo = (junction_conflict(ls, ego_lane, (f"{stop.id}_sb_in_0", f"{stop.id}_nb_in_0"))
                    or ConflictGeometry(crossing_length_m(self.rm.lane_offsets, line)))
             self.line_m = line
+            self.approaches = cross_approaches(ls, stop.id, self.rm.lane_offsets)
             self.current = AllWayStop(stop.id, geo, self.scen.ego_length_m, self.scen.stop_speed_mps,
                                       self.scen.stop_zone_m, cross_yields=self.hold_cross)
         return self.current
@@ -52,7 +61,7 @@ class StopSignJunctions:
         cross = None
         if near is not None:
             aw = self._stop(ls, near)
-            cars = cross_cars(ls, near.id, S.EGO_ID, self.rm.lane_offsets, aw.params.watch_m)
+            cars = cross_cars(ls, near.id, S.EGO_ID, self.rm.lane_offsets, aw.params.watch_m, self.approaches)
             cross = aw.update(t_s, self.line_m - x_m, v_mps, cars)
         events = []
         if self.current is not None:

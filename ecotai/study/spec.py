@@ -166,12 +166,13 @@ def _seeds(src: str, key: str, value: Any) -> tuple[int, ...]:
 
 
 def _scenarios(src: str, base: Path, names: list[str]) -> tuple[tuple[Scenario, ...], tuple[str, ...]]:
+    shipped, suite = shipped_scenarios(), suite_scenarios()
     refs: list[str] = []
     for n in names:
-        refs += suite_scenarios() if n == "suite" else [n]
+        refs += suite if n == "suite" else [n]
     scens, out_refs = [], []
     for r in refs:
-        if r in shipped_scenarios() or r in suite_scenarios():
+        if r in shipped or r in suite:
             ref = r
         elif r.endswith(".toml") or "/" in r:
             p = Path(r) if Path(r).is_absolute() else base / r
@@ -180,7 +181,7 @@ def _scenarios(src: str, base: Path, names: list[str]) -> tuple[tuple[Scenario, 
             ref = str(p.resolve())
         else:
             raise ConfigError(src, "study.scenarios", f"{r!r} is not a shipped scenario or a .toml file",
-                              "one of " + ", ".join(shipped_scenarios() + suite_scenarios())
+                              "one of " + ", ".join(shipped + suite)
                               + ", 'suite' (all of suite/*) or a path")
         scens.append(load_scenario(ref))
         out_refs.append(ref)

@@ -53,13 +53,6 @@ class EgoVehicle:
         driver lets a sailing car roll while its speed stays close enough to the target."""
         if not dt_s > 0:
             raise ValueError("dt_s must be positive")
-        if roll:
-            n = max(1, math.ceil(dt_s / MAX_PLANT_STEP_S - 1e-9))
-            for _ in range(n):
-                a_cmd = float(road_load.acceleration_mps2(self.params.body, 0.0, self.plant.speed_mps, grade))
-                st = self.plant.step(a_cmd, dt_s / n, grade, self.ecm, bsg_torque_nm, sail=sail)
-            self.driver.prev_target_mps = float(target_speed_mps)
-            return st
         n = max(1, math.ceil(dt_s / MAX_PLANT_STEP_S - 1e-9))
         h = dt_s / n
         prev = self.driver.prev_target_mps
@@ -67,11 +60,17 @@ class EgoVehicle:
         target = float(target_speed_mps)
         miss = False
         for k in range(1, n + 1):
-            tk = target if n == 1 else start + (target - start) * k / n
-            a_cmd = self.driver.command(tk, self.plant.speed_mps, h)
+            if roll:  # pedals released: the command that asks the wheels for no force
+                a_cmd = float(road_load.acceleration_mps2(self.params.body, 0.0, self.plant.speed_mps, grade))
+            else:
+                tk = target if n == 1 else start + (target - start) * k / n
+                a_cmd = self.driver.command(tk, self.plant.speed_mps, h)
             st = self.plant.step(a_cmd, h, grade, self.ecm, bsg_torque_nm, sail=sail)
-            self.driver.feedback(saturated=st.trace_miss)
+            if not roll:
+                self.driver.feedback(saturated=st.trace_miss)
             miss |= st.trace_miss
+        if roll:
+            self.driver.prev_target_mps = target
         if miss and not st.trace_miss:
             st = dataclasses.replace(st, trace_miss=True)
             self.plant.state = st
