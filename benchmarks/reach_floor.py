@@ -8,9 +8,10 @@ restricted to nodes whose cost-to-go is finite in the full sweep (a node with J 
 evaluation: the reach sweep leaves +inf there). A node is in the closure when it is a
 neighbour node of the start, or read with non-zero weight by a move or a wait (the floor /
 ceil nodes of ``kernels.tables.index_weights`` in SoC and time, the window, gap and velocity
-limits of the sweep applied) out of a closure node with finite J. Any sweep whose cost-to-go at
-the start equals the full sweep's for every stage-cost table, without bounds on the cost, must
-evaluate every closure node: its J feeds the start's J through an interpolation weight.
+limits of the sweep applied) out of a closure node with finite J. Each closure node's J can
+reach the start's through an interpolation weight, so a sweep that skips one without a
+bound on the cost may give another J at the start for some stage costs; the test checks the
+other direction (sweeping only the closure gives the full sweep's J on it).
 
 Per problem: ``full`` (nv * ns * nt * N, the full sweep's states), ``reach`` (the band sweep's
 ``states_swept``), ``closure`` (the floor) and ``finite`` (states with finite J in the full

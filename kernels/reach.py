@@ -227,10 +227,10 @@ def read_closure(p, J: np.ndarray, v0: float, soc0: float, t0: float = 0.0) -> n
     """Mask (N+1, nv, ns, nt) of the start's read closure restricted to finite ``J`` (the full
     sweep's cost-to-go): the neighbour nodes of the start (v0 [m/s], soc0 [-], t0 [s]), and every
     node read with non-zero weight by a move or a wait at v = 0 out of a closure node with finite
-    J (the sweep's window, gap and velocity limits applied). Node by node, SoC resolved: the
-    floor under any exact sweep without cost bounds (each such node's J reaches the start's
-    through an interpolation weight), against which the bands of :func:`reachable_set` are
-    measured (``benchmarks/reach_floor.py``); NumPy loops, for analysis and tests, not the MPC.
+    J (the sweep's window, gap and velocity limits applied). Node by node, SoC resolved: what
+    an exact sweep without cost bounds evaluates at the least (each such node's J can reach the
+    start's through an interpolation weight), against which the bands of :func:`reachable_set`
+    are measured (``benchmarks/reach_floor.py``); NumPy loops, for analysis and tests, not the MPC.
     """
     n = p.n_stages
     nv, ns, nt = p.shape
