@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 from pathlib import Path
 
 import pytest
@@ -147,3 +148,35 @@ def test_suite_means_the_scenario_suite(tmp_path):
     assert names == suite_scenarios() and len(names) >= 12
     one = load_study(_study(tmp_path, body.format('"suite/no_lead", "route19"')))
     assert sorted(t.scenario_ref for t in one.trips()) == ["route19", "suite/no_lead"]
+
+
+def test_results_table_reads_whole_while_a_study_rewrites_it(tmp_path):
+    """A running study replaces trips.parquet after every trip; a reader (``--resume``, a
+    notebook, the kill-and-resume test) gets one whole version, never the footer of one and the
+    pages of the next (pyarrow opening the path twice failed hundreds of times a second here)."""
+    import threading
+
+    from ecotai.study.results import ResultsStore, read_rows
+
+    store = ResultsStore(tmp_path, "race", "h", {}, resume=False)
+    store.add({"key": "k0", "status": "ok", "x": 0.0})
+    stop = threading.Event()
+
+    def writer():
+        i = 1
+        while not stop.is_set():
+            store.add({"key": f"k{i % 60}", "status": "ok", "x": float(i), "note": "n" * (i % 60)})
+            i += 1
+
+    t = threading.Thread(target=writer)
+    t.start()
+    try:
+        reads = 0
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < 1.5:
+            assert read_rows(tmp_path / "trips.parquet")  # raises EcotaiError on a torn read
+            reads += 1
+    finally:
+        stop.set()
+        t.join()
+    assert reads > 20

@@ -115,11 +115,14 @@ class ResultsStore:
 
 
 def read_rows(path: Path) -> list[dict[str, Any]]:
-    """The rows of a ``trips.parquet``."""
+    """The rows of a ``trips.parquet``, read through one open file: a running study replaces the
+    table (``os.replace``) after every trip, and ``pq.read_table(path)`` may open the path more
+    than once, reading the footer of one version and the pages of the next."""
     import pyarrow.parquet as pq
 
     try:
-        return pq.read_table(path).to_pylist()
+        with open(path, "rb") as fh:
+            return pq.read_table(fh).to_pylist()
     except Exception as exc:  # noqa: BLE001 - pyarrow raises several types for a bad file
         raise EcotaiError(f"{path}: not a readable results table ({exc})") from None
 
