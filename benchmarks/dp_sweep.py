@@ -131,6 +131,7 @@ def _numba_solver():
             index_weights,
             lead_ok_mask,
             move_ok_mask,
+            sentinel_to_inf,
             sweep_tables,
             terminal_values,
         )
@@ -162,7 +163,7 @@ def _numba_solver():
             if np.isfinite(p.wait_cost_at(k)):
                 wait(J, pol, k, dtype(min(p.wait_cost_at(k), tb.big)), int(wl[0]), int(wl2[0]), dtype(ww[0]),
                      int(wf[0]), int(wsp[0]), li)
-        J[J >= tb.thresh] = np.inf
+        sentinel_to_inf(J, tb.thresh, pol)
         return J, pol
 
     return solve

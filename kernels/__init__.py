@@ -36,14 +36,15 @@ __all__ = [
 ]
 
 
-def init_backend(name: str = "auto", precision: str = "f32") -> str:
+def init_backend(name: str = "auto", precision: str = "f32", kernel_profiler: bool = False) -> str:
     """Initialise Taichi on ``name`` (auto|cpu|cuda|vulkan|metal) in ``precision`` (f32|f64).
 
-    Returns the chosen arch (``x64``, ``cuda``, ...). See ``ecotai.kernels.backend``.
+    Returns the chosen arch (``x64``, ``cuda``, ...). See ``ecotai.kernels.backend``
+    (``kernel_profiler``: Taichi's per-task timing, for benchmarks).
     """
     from .backend import init_backend as _init
 
-    return _init(name, precision)
+    return _init(name, precision, kernel_profiler)
 
 
 def solve_longterm(problem: LongTermProblem, **kw) -> LongTermSolution:

@@ -49,6 +49,8 @@ class BackendState:
     """Taichi's arch name (x64, arm64, cuda, vulkan, metal)."""
     precision: str
     """f32 or f64."""
+    kernel_profiler: bool = False
+    """Whether Taichi's kernel profiler is on (benchmarks only)."""
 
     @property
     def is_cpu(self) -> bool:
@@ -95,13 +97,17 @@ def probe(arch: str, timeout_s: float = 120.0) -> bool:
     return ok
 
 
-def init_backend(name: str = "auto", precision: str = "f32") -> str:
+def init_backend(name: str = "auto", precision: str = "f32", kernel_profiler: bool = False) -> str:
     """Initialise Taichi on backend ``name`` with float ``precision``; return the arch name.
 
     name: auto | cpu | cuda | vulkan | metal. A GPU backend that is not present
     raises ``EcotaiError`` (auto falls back to cpu). Calling again with the same
     settings is a no-op; other settings re-initialise Taichi (arrays made by the
-    old runtime are dead, so the kernels make theirs per call).
+    old runtime are dead, so the kernels make theirs per call). ``kernel_profiler``:
+    Taichi's kernel profiler records each task's device time
+    (``ti.profiler.get_kernel_profiler_total_time``), for benchmarks that split a
+    solve into kernel time and the rest; it adds a sync per task, so leave it off
+    when timing whole solves.
     """
     global _state
     if name not in BACKENDS:
@@ -117,16 +123,18 @@ def init_backend(name: str = "auto", precision: str = "f32") -> str:
             raise EcotaiError(f"backend: {name} requested but no working {name} device was found "
                               "(probed in a subprocess); use --backend cpu or auto")
         chosen = name
-    if _state is not None and _state.name == chosen and _state.precision == precision:
+    if (_state is not None and _state.name == chosen and _state.precision == precision
+            and _state.kernel_profiler == bool(kernel_profiler)):
         return _state.arch
     ti = import_taichi()
     with contextlib.redirect_stdout(sys.stderr):  # "[Taichi] Starting on arch=..."
         ti.init(arch=getattr(ti, chosen), default_fp=ti.f64 if precision == "f64" else ti.f32,
-                default_ip=ti.i32, offline_cache=True, log_level=ti.WARN, debug=False)
+                default_ip=ti.i32, offline_cache=True, log_level=ti.WARN, debug=False,
+                kernel_profiler=bool(kernel_profiler))
     arch = ti.lang.impl.current_cfg().arch.name
     if chosen != "cpu" and arch != chosen:  # pragma: no cover - probe said yes, init fell back
         raise EcotaiError(f"backend: {chosen} failed to initialise (Taichi chose {arch})")
-    _state = BackendState(name=chosen, arch=arch, precision=precision)
+    _state = BackendState(name=chosen, arch=arch, precision=precision, kernel_profiler=bool(kernel_profiler))
     return arch
 
 

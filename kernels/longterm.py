@@ -16,7 +16,7 @@ from ecotai.errors import ConfigError
 
 from . import backend
 from .problems import MAX_STATES, LongTermProblem, LongTermSolution
-from .tables import sweep_tables, terminal_values
+from .tables import sentinel_to_inf, sweep_tables, terminal_values
 
 ti = backend.import_taichi()
 
@@ -100,5 +100,5 @@ def solve_longterm(problem: LongTermProblem, *, validate: bool = True) -> LongTe
         _lt_stage(Jd, pd, k, int(prof[k]), int(vmax[k]), int(vmax[k + 1]), om, *tabs, tb.big, tb.thresh)
     ti.sync()
     J, pol = from_device(Jd), from_device(pd)
-    J[J >= tb.thresh] = np.inf
+    sentinel_to_inf(J, tb.thresh)
     return LongTermSolution(J=J, policy=pol, backend=st.arch, solve_s=time.perf_counter() - t0)

@@ -43,7 +43,7 @@ from .problems import (
     used_profiles,
 )
 from .reach import full_set, reachable_set, work_items
-from .tables import index_weights, lead_ok_mask, move_ok_mask, sweep_tables, terminal_values
+from .tables import index_weights, lead_ok_mask, move_ok_mask, sentinel_to_inf, sweep_tables, terminal_values
 
 ti = backend.import_taichi()
 
@@ -475,7 +475,5 @@ def solve_shortterm(problem: ShortTermProblem, *, kernel: str = "auto", t_chunk:
     ti.sync()
     J = from_device(Jd).reshape(n + 1, nv, ns, nt)
     pol = from_device(pd).reshape(n, nv, ns, nt)
-    bad = J >= tb.thresh
-    J[bad] = np.inf
-    pol[bad[:n]] = POLICY_INFEASIBLE
+    sentinel_to_inf(J, tb.thresh, pol, POLICY_INFEASIBLE)
     return ShortTermSolution(J=J, policy=pol, backend=st.arch, solve_s=time.perf_counter() - t0, reach=reach)

@@ -111,6 +111,26 @@ def big_value(dtype) -> tuple[float, float]:
     return 1e200, 1e150
 
 
+def sentinel_to_inf(J: np.ndarray, thresh: float, pol: np.ndarray | None = None,
+                    infeasible: int = -1) -> np.ndarray:
+    """In place: every J >= ``thresh`` (the kernels' sentinel) becomes +inf, and where ``pol``
+    is given (its leading rows are J's first ``len(pol)`` boundaries) its entry ``infeasible``.
+
+    Compares J's bits as signed integers (for IEEE floats the order of non-negative values
+    is their bit patterns' order, negative values compare below, NaN above +inf): the same
+    mask as ``J >= thresh`` except that NaN counts as infeasible, in about half the time of
+    boolean indexing on the MPC's (N+1, nv, ns, nt) arrays. Returns J.
+    """
+    if J.dtype not in (np.float32, np.float64):
+        raise TypeError(f"sentinel_to_inf: J must be float32 or float64, got {J.dtype}")
+    ints = np.int32 if J.dtype == np.float32 else np.int64
+    bad = J.view(ints) >= np.array(thresh, J.dtype).view(ints)
+    np.copyto(J, np.inf, where=bad)
+    if pol is not None:
+        np.copyto(pol, infeasible, where=bad[: pol.shape[0]])
+    return J
+
+
 @dataclass(frozen=True)
 class SweepTables:
     """Host-side derived tables of one problem in one precision (see module doc)."""

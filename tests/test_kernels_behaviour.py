@@ -260,3 +260,30 @@ def test_offgrid_start_interpolates_between_neighbours():
     mid = rollout(p, sol, 5.25, 0.5, 0.0)
     assert mid.expected_cost == pytest.approx(0.75 * lo + 0.25 * hi)
     assert mid.feasible.all() and mid.velocity_index[0] == 5
+
+
+# ----------------------------------------------------------------------------- sentinel pass
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_sentinel_to_inf_is_the_threshold_mask(dtype):
+    """The bit-pattern comparison marks exactly J >= thresh (negative, zero, huge, +inf),
+    and NaN as infeasible; the policy's rows follow J's leading boundaries."""
+    from ecotai.kernels.tables import big_value, sentinel_to_inf
+
+    big, thresh = big_value(dtype)
+    rng = np.random.default_rng(7)
+    J = rng.uniform(-5.0, 5.0, (4, 3, 2, 50)).astype(dtype)
+    pick = rng.random(J.shape)
+    J[pick < 0.3] = big
+    J[(pick >= 0.3) & (pick < 0.35)] = np.nextafter(dtype(thresh), dtype(0))  # just below: feasible
+    J[(pick >= 0.35) & (pick < 0.4)] = thresh  # at: infeasible
+    J[(pick >= 0.4) & (pick < 0.42)] = -big  # hugely negative: feasible
+    J[0, 0, 0, :3] = (np.nan, np.inf, -0.0)
+    pol = rng.integers(0, 9, (3, 3, 2, 50)).astype(np.int32)
+    want_bad = ~(J < thresh)  # NaN counts as infeasible
+    want_pol = np.where(want_bad[:3], -1, pol)
+    out = sentinel_to_inf(J.copy(), thresh, pol, -1)
+    assert np.array_equal(np.isinf(out) & (out > 0), want_bad)
+    assert np.array_equal(out[~want_bad], J[~want_bad])
+    assert np.array_equal(pol, want_pol)
+    with pytest.raises(TypeError, match="float32 or float64"):
+        sentinel_to_inf(np.zeros(3, np.int32), thresh)
