@@ -13,6 +13,12 @@ Rules, in the order they are checked (the first that applies names the override)
   only one inside the junction or about to run into it (``Observation.stop_cross_imminent``),
   and only while the ego is still short of its line. Past the line it never stops for cross
   traffic: stopping inside the junction is what put the ego in the cross cars' path.
+- ``speed_limit``: the target is capped by the speed limit where the ego is and, ahead, by
+  a comfortable braking profile into each lower limit (reached ``speed_limit_lead_m``
+  before it starts). The plan meets the limits at its boundaries, but the tracker reads the
+  plan by time: an ego a little behind the plan's schedule inside a short slow segment (a
+  turn through a junction) was given the speed the plan had planned for the road after it.
+  Also under an emergency.
 - ``stop_approach``: within ``stop_approach_m`` of an unserved stop sign the target is
   capped by a comfortable stopping profile ending ``Thresholds.stop_sign_target_m``
   before the line (also under an emergency: the fallback's own profile may be later).
@@ -35,6 +41,7 @@ SAFE_GAP = "safe_gap"
 NO_PLAN = "no_plan"
 STOP_DWELL = "stop_dwell"
 STOP_APPROACH = "stop_approach"
+SPEED_LIMIT = "speed_limit"
 #: Rules that may exceed the comfort bounds.
 EMERGENCIES = (SAFE_GAP, NO_PLAN)
 
@@ -54,6 +61,10 @@ class SupervisorSettings:
     stop_dwell_blind_s: float = param(5.0, "s", low=0.0, high=30.0)
     """Standing time at a stop sign when cross traffic is not observed (None): without the
     observation the ego must leave a cross car time to show up [s]."""
+    speed_limit_lead_m: float = param(1.0, "m", low=0.0, high=20.0)
+    """The ``speed_limit`` rule's braking profile reaches a lower limit this far before the
+    segment where it starts: the plant follows its target with a lag of a few tenths of a
+    metre at turn speeds [m]."""
 
 
 @dataclass(frozen=True)
@@ -88,9 +99,11 @@ class Supervisor:
 
     def __init__(self, gap: GapParams, safety: SafetyParams, settings: SupervisorSettings,
                  thresholds: Thresholds, stop_signs_m, stop_zone_m: float, stop_speed_mps: float,
-                 decel_mps2: float):
+                 decel_mps2: float, segments=()):
         self.gap, self.safety, self.settings, self.th = gap, safety, settings, thresholds
         self.decel_mps2 = decel_mps2
+        #: (start_m, end_m, limit_mps) of the route's speed-limit segments (the planner's limits)
+        self.segments = tuple((float(a), float(b), float(lim)) for a, b, lim, *_ in segments)
         self.stop_signs_m = tuple(stop_signs_m)
         self.stop_zone_m = stop_zone_m
         self.stop_speed_mps = stop_speed_mps
@@ -136,6 +149,25 @@ class Supervisor:
         return served_now
 
     # ------------------------------------------------------------------ rules
+    def limit_cap(self, x_m: float, hold_s: float) -> tuple[float, str | None]:
+        """The ``speed_limit`` rule's cap at route position x_m [m/s] and what sets it: the limit
+        of the segment the ego is in, or the braking profile at the comfort deceleration into a
+        lower one ahead, as the speed wanted one call period ahead (``hold_s`` [s])."""
+        cap, why = math.inf, None
+        b, lead = self.decel_mps2, self.settings.speed_limit_lead_m
+        for a, e, lim in self.segments:
+            if e <= x_m:
+                continue
+            if a <= x_m:
+                c = lim
+            else:
+                d = a - x_m - lead
+                c = math.sqrt(lim * lim + 2 * b * max(d, 0.0)) - b * hold_s if d > 0 else lim
+                c = max(c, lim)
+            if c < cap:
+                cap, why = c, f"{lim:.2f} m/s limit from {a:.1f} m"
+        return cap, why
+
     def gap_breach(self, obs) -> str | None:
         """The ``safe_gap`` rule's reason when the measured gap is below the hard minimum."""
         if obs.lead is not None and obs.lead.gap_m < self.safety.hard_min_gap_m:
@@ -157,6 +189,11 @@ class Supervisor:
             self.in_fallback = True
         else:
             self.in_fallback = False
+        cap, why_cap = self.limit_cap(obs.position_m, hold_s)
+        if cap < target:
+            target = cap
+            if rule is None:
+                rule, reason = SPEED_LIMIT, why_cap
         if pend is not None:
             # stopping profile to the stop sign, as the speed wanted one call period ahead
             d = pend - obs.position_m - self.th.stop_sign_target_m

@@ -213,7 +213,8 @@ class EcoController:
                                      green_pass_margin_s=st.planner.green_end_margin_s)
         self.supervisor = Supervisor(st.gap, st.safety, st.supervisor, th, self.route.stop_signs_m,
                                      getattr(scenario, "stop_zone_m", 5.0),
-                                     getattr(scenario, "stop_speed_mps", 0.1), ps.decel_max_mps2)
+                                     getattr(scenario, "stop_speed_mps", 0.1), ps.decel_max_mps2,
+                                     segments=self.route.segments)
         self.tracker = Tracker(st.tracker, ps.accel_max_mps2, ps.decel_max_mps2, th.ego_standing_mps)
         self.result: PlanResult | None = None
         self.last_solve_t = -math.inf
