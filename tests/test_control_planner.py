@@ -329,6 +329,32 @@ def test_the_free_road_floor_applies_only_where_nothing_explains_a_stop(mpc):
     assert b.floored
 
 
+def test_a_slow_turn_keeps_the_floor_elsewhere_and_is_not_free_itself():
+    """A 9 m turn at 3.65 m/s (below twice the 3.5 m/s floor) at 450 m: the floor stays 3.5 m/s
+    on the rest of the route (it used to halve for the whole route: the plan crawled at
+    2-2.5 m/s towards reds far from the turn), and the turn's own boundaries are not free,
+    so its limit stays plannable; the plan through the turn keeps to its limit."""
+    route = RouteData(length_m=600.0, segments=((0.0, 450.0, 14.0, 0.0), (450.0, 459.0, 3.65, 0.0),
+                                                (459.0, 600.0, 14.0, 0.0)), signals_m=(300.0,))
+    veh = _VEH
+    model = vehicle_stage_model(veh)
+    lt = plan_longterm(route, model, PS, 0.55, vehicle_soc_bounds(veh), vehicle_bsg_limits_nm(veh),
+                       solver=kref.solve_longterm)
+    slow = Planner(lt, model, vehicle_standstill_model(veh), PS, MS, GAP)
+    assert slow.standing.floor_mps == pytest.approx(4.0)  # the 1 m/s grid's first speed >= 3.5
+    b = slow.build(0.0, 330.0, 10.0, 0.55, [], None, ())
+    pos = b.problem.boundary_position_m
+    free = slow.standing.free_boundaries(pos, b.k_global, None, end_fixed=False)
+    turn = (pos >= 450.0 - 1e-6) & (pos <= 459.0 + 1e-6)
+    assert turn.any() and not free[turn].any()
+    assert free[(pos > 340.0) & (pos < 440.0)].all()
+    plan = _dp(slow.plan(0.0, 330.0, 10.0, 0.55, [], None, ()))
+    inside = (plan.position_m >= 450.0) & (plan.position_m <= 459.0)
+    assert inside.any() and np.all(plan.speed_mps[inside] <= 3.65 + 1e-9)
+    before = (plan.position_m > 340.0) & (plan.position_m < 440.0)
+    assert np.all(plan.speed_mps[before] >= slow.standing.floor_mps - 1e-9)
+
+
 def test_a_boundary_too_close_after_a_stop_line_for_a_launch_to_the_floor_is_not_free(mpc):
     """A stage of 4 m after a stop line is shorter than a launch from standstill to the floor
     speed at the comfort acceleration (3.5^2 / (2 x 1.5) = 4.1 m): that boundary is not free

@@ -30,13 +30,18 @@ class StandingRules:
         self.mpc = planner
         self.gap = gap
         g = plan.grids
-        # speeds a move may not end at on a free boundary: v = 0 and the crawl speeds, below half
-        # the slowest limit at most (a limit itself is always plannable); none when the floor is off
-        floor = min(planner.free_min_speed_mps, 0.5 * float(np.min(plan.route_grid.limit_cap_mps)))
+        # speeds a move may not end at on a free boundary: v = 0 and the crawl speeds; none when
+        # the floor is off
+        floor = planner.free_min_speed_mps
         #: [nv] grid speeds a move may not end at on a free boundary
         self.unfree_speed = (g.v_grid < floor - 1e-9) if floor > 0 else np.zeros(len(g.v_grid), bool)
         #: the floor's smallest grid speed [m/s] (0: off)
         self.floor_mps = float(g.v_grid[np.argmax(~self.unfree_speed)]) if floor > 0 else 0.0
+        #: [N+1] route boundaries whose speed limit is below twice the floor (a turn through a
+        #: junction, a U-turn): never free, slow speeds are explained there by the limit, and a
+        #: limit itself stays plannable. Why per boundary: one 3.65 m/s U-turn used to halve the
+        #: floor for the whole route, and the plan crawled at 2-2.5 m/s towards reds far from it.
+        self.slow_limit = np.asarray(plan.route_grid.limit_cap_mps) < 2.0 * floor - 1e-9
 
     def free_start(self, x_m: float, now_s: float, signals: list[SignalInfo], lead: LeadForecast | None,
                     served_stops: tuple[int, ...],
@@ -118,8 +123,9 @@ class StandingRules:
                          end_fixed: bool, lead_at: tuple[np.ndarray, np.ndarray] | None = None,
                          v0_mps: float | None = None) -> np.ndarray:
         """[N+1] the horizon's free boundaries (``PlannerSettings.free_min_speed_mps``): not the
-        start, no signal's or stop sign's set-back boundary, not a horizon end the lead or the
-        route fixes (``end_fixed``), and short of the lead's rear less d0, the gap margin, the
+        start, no signal's or stop sign's set-back boundary, none whose speed limit is below twice
+        the floor (``slow_limit``), not a horizon end the lead or the route fixes (``end_fixed``),
+        and short of the lead's rear less d0, the gap margin, the
         time gap at the highest speed the ego can have there and one stage. The lead's rear is
         its present one, or with ``lead_at = (time from now [s], rear [m])`` its forecast
         position at the earliest time the ego could reach the boundary, the least position it
@@ -131,6 +137,8 @@ class StandingRules:
             return free
         rg = self.lt.route_grid
         free[1:] = ~np.isin(glob[1:], rg.stop_boundaries + rg.signal_boundaries)
+        k = glob[1:]
+        free[1:] &= ~np.where(k >= 0, self.slow_limit[np.clip(k, 0, len(self.slow_limit) - 1)], False)
         if end_fixed:
             free[-1] = False
         if lead is not None:
