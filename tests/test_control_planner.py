@@ -329,6 +329,24 @@ def test_the_free_road_floor_applies_only_where_nothing_explains_a_stop(mpc):
     assert b.floored
 
 
+def test_rolling_within_a_first_stage_of_a_red_line_is_a_kinematic_stop_to_it(mpc):
+    """1.8 m/s, 2.5 m short of a red signal's set-back boundary (closer than
+    ``min_first_stage_m``): the snap would start the DP on that boundary still moving, where
+    no move may leave it (it had no plan: the supervisor's ``no_plan`` fallback braked); the
+    plan is a kinematic stop at the boundary, within the comfort deceleration. Green on
+    arrival, the DP drives through as before."""
+    line = 300.0 - PS.stop_setback_m
+    x = line - 2.5
+    assert 2.5 < MS.min_first_stage_m
+    red = SignalInfo(300.0, ((50.0, 80.0),))
+    r = mpc.plan(10.0, x, 1.8, 0.55, [red], None, ())
+    assert r.mode is PlanMode.KINEMATIC_STOP, (r.mode, r.reason)
+    assert r.trajectory.position_m[-1] == pytest.approx(line) and r.trajectory.speed_mps[-1] == 0.0
+    assert 1.8**2 / (2 * 2.5) <= PS.decel_max_mps2
+    green = SignalInfo(300.0, ((0.0, 60.0),))
+    assert mpc.plan(10.0, x, 1.8, 0.55, [green], None, ()).mode is PlanMode.DP
+
+
 def test_a_slow_turn_keeps_the_floor_elsewhere_and_is_not_free_itself():
     """A 9 m turn at 3.65 m/s (below twice the 3.5 m/s floor) at 450 m: the floor stays 3.5 m/s
     on the rest of the route (it used to halve for the whole route: the plan crawled at

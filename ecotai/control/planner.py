@@ -169,7 +169,9 @@ class Planner:
               served_stops: tuple[int, ...], floor: bool = True, sailing: bool = False) -> BuiltProblem | PlanMode:
         """The short-term problem at (x, v, soc, now); ``PlanMode.END`` when the route end is
         reached, ``PlanMode.KINEMATIC_STOP`` when a stopped (predicted) lead leaves no stage to
-        drive or the ego has crept past a closed signal's set-back boundary. ``floor``: apply
+        drive, the ego has crept past a closed signal's set-back boundary, or it rolls within
+        ``min_first_stage_m`` of a stop target (a closed signal's set-back boundary, an unserved
+        stop line) that the snap would make the plan's start. ``floor``: apply
         ``PlannerSettings.free_min_speed_mps`` on the free boundaries. ``sailing``: the ego sails
         now (``_sail_transition``)."""
         lt, g, ms = self.lt, self.lt.grids, self.mpc
@@ -188,6 +190,9 @@ class Planner:
             t_off = 0.0 if standing else self.snap_time_s(pos[k1] - x_m, v_mps)
             if k1 == Ng:
                 return PlanMode.END
+            if not standing and self._closed_stop_at(k1, now_s + t_off, signals, served_stops):
+                # the DP would start on a stop line it may not leave, still moving: no plan
+                return PlanMode.KINEMATIC_STOP
             starts_at_boundary = True
         else:
             t_off, starts_at_boundary = 0.0, False
@@ -284,6 +289,22 @@ class Planner:
                             k_global=glob, t_offset_s=t_off, t0_abs_s=t0_abs, i0=i0, soc0=soc0,
                             blocked=blocked, lead_time_s=lt_abs, lead_position_m=lp,
                             exact_window_end=wen_exact, floored=bool(free.any() or np.isinf(wait[0])))
+
+    def _closed_stop_at(self, k: int, t_s: float, signals: list[SignalInfo],
+                        served_stops: tuple[int, ...]) -> bool:
+        """Route boundary ``k`` is a stop target at absolute time ``t_s`` [s]: an unserved stop
+        sign's line, or the set-back boundary of a signal in range that is not green then (less
+        the crossing end margin)."""
+        rg = self.lt.route_grid
+        if k in rg.stop_boundaries and k not in served_stops:
+            return True
+        if k not in rg.signal_boundaries:
+            return False
+        back, margin = self.settings.stop_setback_m, self.mpc.green_end_margin_s
+        for sig in signals:
+            if boundary_of(rg, sig.position_m - back) == k:
+                return not any(a <= t_s <= b - margin for a, b in sig.green_windows)
+        return False
 
     def _slack_priced(self, cost_row: np.ndarray, length_m: float, v0_mps: float) -> np.ndarray:
         """The first stage's row [nv, nu] with ``PlannerSettings.slack_cost`` added to every move
