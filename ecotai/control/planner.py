@@ -170,8 +170,8 @@ class Planner:
         """The short-term problem at (x, v, soc, now); ``PlanMode.END`` when the route end is
         reached, ``PlanMode.KINEMATIC_STOP`` when a stopped (predicted) lead leaves no stage to
         drive, the ego has crept past a closed signal's set-back boundary, or it rolls within
-        ``min_first_stage_m`` of a stop target (a closed signal's set-back boundary, an unserved
-        stop line) that the snap would make the plan's start. ``floor``: apply
+        ``min_first_stage_m`` of a closed signal's set-back boundary that the snap would make
+        the plan's start. ``floor``: apply
         ``PlannerSettings.free_min_speed_mps`` on the free boundaries. ``sailing``: the ego sails
         now (``_sail_transition``)."""
         lt, g, ms = self.lt, self.lt.grids, self.mpc
@@ -190,8 +190,8 @@ class Planner:
             t_off = 0.0 if standing else self.snap_time_s(pos[k1] - x_m, v_mps)
             if k1 == Ng:
                 return PlanMode.END
-            if not standing and self._closed_stop_at(k1, now_s + t_off, signals, served_stops):
-                # the DP would start on a stop line it may not leave, still moving: no plan
+            if not standing and self._closed_signal_at(k1, now_s + t_off, signals):
+                # the DP would start on a red line it may not leave, still moving: no plan
                 return PlanMode.KINEMATIC_STOP
             starts_at_boundary = True
         else:
@@ -290,14 +290,12 @@ class Planner:
                             blocked=blocked, lead_time_s=lt_abs, lead_position_m=lp,
                             exact_window_end=wen_exact, floored=bool(free.any() or np.isinf(wait[0])))
 
-    def _closed_stop_at(self, k: int, t_s: float, signals: list[SignalInfo],
-                        served_stops: tuple[int, ...]) -> bool:
-        """Route boundary ``k`` is a stop target at absolute time ``t_s`` [s]: an unserved stop
-        sign's line, or the set-back boundary of a signal in range that is not green then (less
-        the crossing end margin)."""
+    def _closed_signal_at(self, k: int, t_s: float, signals: list[SignalInfo]) -> bool:
+        """Route boundary ``k`` is the set-back boundary of a signal in range that is not green
+        at absolute time ``t_s`` [s] (less the crossing end margin). (An unserved stop sign's
+        boundary is not one: the plan through it is held at the line by the supervisor's
+        ``stop_approach`` cap, which stops closer to the line.)"""
         rg = self.lt.route_grid
-        if k in rg.stop_boundaries and k not in served_stops:
-            return True
         if k not in rg.signal_boundaries:
             return False
         back, margin = self.settings.stop_setback_m, self.mpc.green_end_margin_s
