@@ -43,7 +43,14 @@ from .problems import (
     used_profiles,
 )
 from .reach import full_set, reachable_set, work_items
-from .tables import index_weights, lead_ok_mask, move_ok_mask, sentinel_to_inf, sweep_tables, terminal_values
+from .tables import (
+    index_weights,
+    lead_ok_mask,
+    move_ok_mask,
+    sentinel_to_inf,
+    sweep_tables,
+    terminal_values,
+)
 
 ti = backend.import_taichi()
 

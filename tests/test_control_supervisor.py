@@ -6,6 +6,7 @@ import math
 from types import SimpleNamespace
 
 import pytest
+
 from ecotai.control.safety import GapParams, SafetyParams
 from ecotai.control.supervisor import SPEED_LIMIT, Supervisor, SupervisorSettings
 from ecotai.control.thresholds import Thresholds
@@ -39,7 +40,8 @@ def test_limit_cap_is_the_segment_limit_inside_it_and_a_braking_profile_before_i
     # the profile falls no faster with distance than the comfort deceleration allows
     xs = [1000.0 + 0.5 * n for n in range(80)]
     caps = [sup.limit_cap(x, 0.0)[0] for x in xs]
-    for (x1, c1), (x2, c2) in zip(zip(xs, caps), zip(xs[1:], caps[1:])):
+    pairs = list(zip(xs, caps, strict=True))
+    for (x1, c1), (x2, c2) in zip(pairs, pairs[1:], strict=False):
         assert c1 >= c2 - 1e-9 and (c1 * c1 - c2 * c2) / (2 * (x2 - x1)) <= 2.0 + 1e-6
 
 

@@ -19,6 +19,10 @@ Rules, in the order they are checked (the first that applies names the override)
   plan by time: an ego a little behind the plan's schedule inside a short slow segment (a
   turn through a junction) was given the speed the plan had planned for the road after it.
   Also under an emergency.
+- ``permissive_yield``: the observation reports that the next light shows the ego a permissive
+  green and a priority car could reach the junction before the ego has cleared it
+  (``Observation.yield_line_m``): the target is capped by a comfortable stopping profile
+  ending ``Thresholds.line_gap_m`` before that line (also under an emergency).
 - ``stop_approach``: within ``stop_approach_m`` of an unserved stop sign the target is
   capped by a comfortable stopping profile ending ``Thresholds.stop_sign_target_m``
   before the line (also under an emergency: the fallback's own profile may be later).
@@ -42,6 +46,7 @@ NO_PLAN = "no_plan"
 STOP_DWELL = "stop_dwell"
 STOP_APPROACH = "stop_approach"
 SPEED_LIMIT = "speed_limit"
+PERMISSIVE_YIELD = "permissive_yield"
 #: Rules that may exceed the comfort bounds.
 EMERGENCIES = (SAFE_GAP, NO_PLAN)
 
@@ -194,6 +199,15 @@ class Supervisor:
             target = cap
             if rule is None:
                 rule, reason = SPEED_LIMIT, why_cap
+        line = getattr(obs, "yield_line_m", None)
+        if line is not None and obs.position_m < line:
+            b = self.decel_mps2
+            d = line - obs.position_m - self.th.line_gap_m
+            cap = max(0.0, math.sqrt(2 * b * max(d, 0.0)) - b * hold_s)
+            if cap < target:
+                target = cap
+                if rule is None:
+                    rule, reason = PERMISSIVE_YIELD, obs.yield_reason or "permissive green: yield"
         if pend is not None:
             # stopping profile to the stop sign, as the speed wanted one call period ahead
             d = pend - obs.position_m - self.th.stop_sign_target_m

@@ -40,6 +40,7 @@ from ecotai.sim import sumo as S
 from ecotai.sim.hooks import RunLog
 from ecotai.sim.monitors import Event, SafetyMonitor
 from ecotai.sim.network import RouteMap, build_network
+from ecotai.sim.permissive import PermissiveLinks
 from ecotai.sim.sensors import VehicleState, observe, radar_target, read_vehicle
 from ecotai.sim.stopsigns import StopSignJunctions
 
@@ -78,6 +79,8 @@ class _Trip:
         self.target_id: str | None = None
         self.stops = StopSignJunctions(scen, rm)
         """The all-way stops' right of way (``hold_cross`` set for an ego driven from outside)."""
+        self.permissive: PermissiveLinks | None = None
+        """Yielding on permissive greens, for an ego driven from outside (SUMO's drivers yield)."""
 
     def step_lead_noise(self, ls, present: set[str]) -> None:
         if S.LEAD_ID in present:
@@ -131,6 +134,7 @@ def run_simulation(scenario: Scenario, controller, departure_index: int = 0, rec
     if sumo_driven and driver is None:
         raise EcotaiError(f"controller {controller.name!r} uses the SUMO driver but gave no sumo_driver")
     trip.stops.hold_cross = not sumo_driven
+    trip.permissive = None if sumo_driven else PermissiveLinks(rm, scenario.ego_length_m)
     plant = _make_plant(vehicle)
     ego_noise = (S.driver_noise(driver.driver, scenario, departure_index, 2)
                  if driver is not None and driver.speed_noise else None)
@@ -248,8 +252,11 @@ def _loop(ls, trip, controller, plant, st0, ego_noise, sumo_driven, mon, lead_mo
             for e in held:
                 log.event(e)
         if k % n_ctrl == 0:
+            yield_at = ((None, None) if trip.permissive is None
+                        else trip.permissive.step(ls, st.position_m, st.speed_mps))
             obs = observe(scen, t_now, position_m=st.position_m, speed_mps=st.speed_mps, accel_mps2=st.accel_mps2,
-                          soc=st.soc, lead=target, satisfied_stops=mon.satisfied_stops, cross=cross)
+                          soc=st.soc, lead=target, satisfied_stops=mon.satisfied_stops, cross=cross,
+                          yield_at=yield_at)
             w0 = time.perf_counter()
             cmd = controller.command(obs)
             if cmd.solve_ms is None:

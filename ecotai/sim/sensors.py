@@ -196,9 +196,11 @@ def stop_sign_near(scen: Scenario, ego_front_m: float):
 
 
 def observe(scen: Scenario, t_s: float, *, position_m: float, speed_mps: float, accel_mps2: float, soc: float,
-            lead: VehicleState | None, satisfied_stops: set[str], cross: RightOfWay | None = None) -> Observation:
+            lead: VehicleState | None, satisfied_stops: set[str], cross: RightOfWay | None = None,
+            yield_at: tuple[float | None, str | None] = (None, None)) -> Observation:
     """The :class:`Observation` of one control step (``cross``: the all-way stop's judgement, None when
-    not observed; see ``Observation.stop_cross_traffic``)."""
+    not observed; see ``Observation.stop_cross_traffic``; ``yield_at``: the permissive-green
+    judgement, ``ecotai.sim.permissive.PermissiveLinks.step``)."""
     return Observation(
         time_s=t_s, position_m=position_m, speed_mps=speed_mps, accel_mps2=accel_mps2, soc=soc,
         lead=radar(position_m, lead, scen.radar_range_m),
@@ -209,4 +211,6 @@ def observe(scen: Scenario, t_s: float, *, position_m: float, speed_mps: float, 
         stop_cross_traffic=None if cross is None else cross.cross,
         stop_cross_imminent=None if cross is None else cross.imminent,
         stop_cross_reason=None if cross is None else cross.reason,
+        yield_line_m=yield_at[0],
+        yield_reason=yield_at[1],
     )

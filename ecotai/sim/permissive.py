@@ -1,0 +1,161 @@
+"""Permissive movements at traffic lights: the ego yields on a minor green.
+
+A light's link state ``g`` (lower case) is a *permissive* green: the movement may go but must
+yield to the priority (``G``) movements that cross it — the classic case is a left turn through
+oncoming traffic at a two-phase light (``netgenerate --tls.layout opposites``). SUMO's drivers
+yield there on their own. An ego driven from outside (``setSpeedMode``) does not, and SUMO's
+own foe test (``vehicle.getNextLinks(...)[i][3]``, ``vehicle.getJunctionFoes``) reports no
+foe for it because it registers no approach: on a generated grid the eco car turned left into an
+oncoming car (a collision). The SPaT only says green.
+
+:class:`PermissiveLinks` reads, every control step while the ego's next light shows it a
+permissive green within ``watch_m``, the vehicles of the junction's other approaches whose own
+next link there is a priority green, and those inside the junction off the ego's path;
+:func:`must_yield` judges whether one of them can reach the junction before the ego has cleared
+it (with a margin). The observation then carries the light's stop line (``Observation.yield_line_m``)
+and the reason; the supervisor's ``permissive_yield`` rule holds the ego short of that line.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from ecotai.sim import sumo as S
+from ecotai.sim.allway import crossing_length_m
+from ecotai.sim.network import RouteMap
+from ecotai.sim.sensors import cross_approaches
+
+
+@dataclass(frozen=True)
+class Foe:
+    """A priority vehicle of another approach of the junction."""
+
+    vehicle_id: str
+    to_line_m: float
+    """Its front's distance to its own stop line (0 inside the junction) [m]."""
+    speed_mps: float
+    in_junction: bool = False
+
+
+@dataclass(frozen=True)
+class YieldParams:
+    """Gap acceptance on a permissive green."""
+
+    watch_m: float = 80.0
+    """The ego judges the junction from this far before its line [m] (a priority car 120 m out
+    at 16.7 m/s reaches it in 7 s, longer than a turn takes)."""
+    foe_watch_m: float = 150.0
+    """Priority vehicles this far from their line are looked at [m]."""
+    ego_accel_mps2: float = 1.5
+    """The ego's acceleration through the junction (the comfort bound) [m/s^2]."""
+    margin_s: float = 1.0
+    """A priority car must arrive this much later than the ego has cleared the junction [s]
+    (SUMO's ``jmTimegapMinor`` default; the ego's clearing time is already cautious: the whole
+    crossing and its length, not the conflict point)."""
+    standing_mps: float = 0.5
+    """A priority car slower than this is taken to launch at ``foe_accel_mps2`` [m/s]."""
+    foe_accel_mps2: float = 2.6
+    """Launch acceleration of a standing priority car (SUMO's passenger default) [m/s^2]."""
+
+
+def ego_clear_s(to_line_m: float, speed_mps: float, crossing_m: float, length_m: float, a: float) -> float:
+    """Time for the ego's rear to clear a junction ``crossing_m`` long that starts ``to_line_m``
+    ahead, from ``speed_mps`` accelerating at ``a`` [s]."""
+    d = max(to_line_m, 0.0) + crossing_m + length_m
+    v = max(speed_mps, 0.0)
+    return (math.sqrt(v * v + 2.0 * a * d) - v) / a
+
+
+def foe_arrive_s(foe: Foe, p: YieldParams) -> float:
+    """Earliest time the priority car's front reaches its line (0 inside the junction) [s]."""
+    if foe.in_junction or foe.to_line_m <= 0:
+        return 0.0
+    if foe.speed_mps < p.standing_mps:
+        return math.sqrt(2.0 * foe.to_line_m / p.foe_accel_mps2)
+    return foe.to_line_m / foe.speed_mps
+
+
+def must_yield(to_line_m: float, speed_mps: float, crossing_m: float, length_m: float, foes,
+               p: YieldParams = YieldParams()) -> str | None:
+    """Why the ego must wait short of its line (the first foe that arrives before it has cleared
+    the junction plus ``margin_s``), or None when it may go."""
+    t_clear = ego_clear_s(to_line_m, speed_mps, crossing_m, length_m, p.ego_accel_mps2)
+    for f in sorted(foes, key=lambda f: foe_arrive_s(f, p)):
+        t = foe_arrive_s(f, p)
+        if f.in_junction:
+            return f"{f.vehicle_id} is inside the junction"
+        if t < t_clear + p.margin_s:
+            return (f"permissive green: {f.vehicle_id} has the right of way, {f.to_line_m:.0f} m out at "
+                    f"{f.speed_mps:.1f} m/s, there in {t:.1f} s (the ego clears in {t_clear:.1f} s)")
+    return None
+
+
+def _junction_of(internal_lane: str) -> str | None:
+    """``:<junction>_<link>_<lane>`` -> ``<junction>`` (None for a normal lane)."""
+    if not internal_lane.startswith(":"):
+        return None
+    parts = internal_lane[1:].rsplit("_", 2)
+    return parts[0] if len(parts) == 3 else None
+
+
+class PermissiveLinks:
+    """The permissive-green judgement for one trip of an ego driven from outside."""
+
+    def __init__(self, rm: RouteMap, ego_length_m: float, params: YieldParams = YieldParams()):
+        self.rm, self.length_m, self.p = rm, ego_length_m, params
+        self._approaches: dict[str, tuple[str, ...]] = {}
+
+    def _edges(self, ls, junction: str) -> tuple[str, ...]:
+        if junction not in self._approaches:
+            self._approaches[junction] = cross_approaches(ls, junction, self.rm.lane_offsets).edges
+        return self._approaches[junction]
+
+    def _foes(self, ls, junction: str, own_internal: str) -> list[Foe]:
+        out = []
+        for edge in self._edges(ls, junction):
+            try:
+                vids = ls.edge.getLastStepVehicleIDs(edge)
+            except ls.TraCIException:
+                continue
+            for vid in vids:
+                lane = ls.vehicle.getLaneID(vid)
+                d = ls.lane.getLength(lane) - ls.vehicle.getLanePosition(vid)
+                if d > self.p.foe_watch_m:
+                    continue
+                links = ls.vehicle.getNextLinks(vid)
+                if links and links[0][5] == "G" and _junction_of(links[0][4]) == junction:
+                    out.append(Foe(vid, d, ls.vehicle.getSpeed(vid)))
+        prefix = f":{junction}_"
+        own = own_internal.rsplit("_", 1)[0]
+        for vid in ls.vehicle.getIDList():
+            if vid == S.EGO_ID:
+                continue
+            lane = ls.vehicle.getLaneID(vid)
+            # on the ego's own path through the junction (its internal lanes are route lanes): a
+            # car ahead of it, the radar's, not a foe
+            if lane.startswith(prefix) and lane.rsplit("_", 1)[0] != own and lane not in self.rm.lane_offsets:
+                out.append(Foe(vid, 0.0, ls.vehicle.getSpeed(vid), in_junction=True))
+        return out
+
+    def step(self, ls, x_m: float, v_mps: float) -> tuple[float | None, str | None]:
+        """(route position of the stop line the ego must wait short of, why) now; (None, None) when
+        its next light does not show it a permissive green within ``watch_m`` or it may go."""
+        try:
+            tls = ls.vehicle.getNextTLS(S.EGO_ID)
+            links = ls.vehicle.getNextLinks(S.EGO_ID)
+        except ls.TraCIException:
+            return None, None
+        if not tls or not links:
+            return None, None
+        _, _, dist, state = tls[0]
+        if state != "g" or dist > self.p.watch_m:
+            return None, None
+        own = links[0][4]
+        junction = _junction_of(own)
+        if junction is None:
+            return None, None
+        line = x_m + dist
+        why = must_yield(dist, v_mps, crossing_length_m(self.rm.lane_offsets, line), self.length_m,
+                         self._foes(ls, junction, own), self.p)
+        return (line, why) if why is not None else (None, None)

@@ -1,0 +1,98 @@
+"""Permissive greens: the gap judgement of ``ecotai.sim.permissive`` on hand-made foes, and the
+supervisor's ``permissive_yield`` cap."""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+
+import pytest
+
+from ecotai.control.safety import GapParams, SafetyParams
+from ecotai.control.supervisor import PERMISSIVE_YIELD, Supervisor, SupervisorSettings
+from ecotai.control.thresholds import Thresholds
+from ecotai.sim.permissive import (
+    Foe,
+    YieldParams,
+    _junction_of,
+    ego_clear_s,
+    foe_arrive_s,
+    must_yield,
+)
+
+P = YieldParams()
+
+
+def test_clearing_and_arrival_times():
+    # standing at the line, a 20 m turn and a 4.5 m car at 1.5 m/s^2
+    assert ego_clear_s(0.0, 0.0, 20.0, 4.5, 1.5) == pytest.approx(math.sqrt(2 * 24.5 / 1.5))
+    assert ego_clear_s(10.0, 5.0, 20.0, 4.5, 1.5) < ego_clear_s(10.0, 0.0, 20.0, 4.5, 1.5)
+    assert foe_arrive_s(Foe("a", 70.0, 14.0), P) == pytest.approx(5.0)
+    assert foe_arrive_s(Foe("a", 0.0, 0.0, in_junction=True), P) == 0.0
+    assert foe_arrive_s(Foe("a", 5.2, 0.0), P) == pytest.approx(math.sqrt(2 * 5.2 / P.foe_accel_mps2))
+
+
+def test_must_yield_to_a_priority_car_that_arrives_before_the_ego_has_cleared():
+    t_clear = ego_clear_s(0.0, 0.0, 20.0, 4.5, P.ego_accel_mps2)
+    near = Foe("oncoming", 14.0 * (t_clear + P.margin_s - 0.5), 14.0)
+    far = Foe("oncoming", 14.0 * (t_clear + P.margin_s + 0.5), 14.0)
+    why = must_yield(0.0, 0.0, 20.0, 4.5, [far, near])
+    assert why is not None and "oncoming" in why and "right of way" in why
+    assert must_yield(0.0, 0.0, 20.0, 4.5, [far]) is None
+    assert must_yield(0.0, 0.0, 20.0, 4.5, []) is None
+    assert "inside the junction" in must_yield(0.0, 0.0, 20.0, 4.5, [Foe("x", 0.0, 3.0, in_junction=True)])
+
+
+def test_junction_of_internal_lanes():
+    assert _junction_of(":C1_12_0") == "C1"
+    assert _junction_of(":cluster_1_2_3_4_0") == "cluster_1_2_3"
+    assert _junction_of("C1C2_1") is None
+
+
+def test_supervisor_holds_the_ego_short_of_a_permissive_line_while_it_must_yield():
+    sup = Supervisor(GapParams(), SafetyParams(), SupervisorSettings(), Thresholds(), (), 5.0, 0.1, 2.0)
+    obs = SimpleNamespace(time_s=10.0, position_m=880.0, speed_mps=2.0, lead=None, stop_cross_traffic=None,
+                          stop_cross_imminent=False, stop_cross_reason=None, speed_limit_mps=13.9, signals=[],
+                          yield_line_m=881.0, yield_reason="permissive green: test")
+    out = sup.supervise(obs, 5.0, None, 0.1, None, False)
+    assert out.rule == PERMISSIVE_YIELD and out.reason == "permissive green: test"
+    assert out.target_speed_mps == 0.0  # within line_gap_m of the line: stand
+    obs.position_m = 860.0
+    d = 881.0 - 860.0 - Thresholds().line_gap_m
+    want = math.sqrt(2 * 2.0 * d) - 2.0 * 0.1
+    assert sup.supervise(obs, 12.0, None, 0.1, None, False).target_speed_mps == pytest.approx(want)
+    obs.yield_line_m = None
+    assert sup.supervise(obs, 5.0, None, 0.1, None, False).rule is None
+
+
+@pytest.mark.sumo
+def test_the_eco_car_yields_on_a_permissive_left_turn_of_a_generated_grid(tmp_path):
+    """A 3 x 3 netgenerate grid with two-phase lights (``--tls.layout opposites``): the route
+    turns left at B1 on a permissive green through oncoming traffic (the cross flows enter
+    every other approach). The eco car, driven from outside, yields there (one
+    ``permissive_yield`` override) and collides with nothing (on a larger grid of the same kind
+    it had turned into an oncoming car)."""
+    import subprocess
+
+    from click.testing import CliRunner
+    from ecotai.cli.main import cli
+
+    from ecotai.controllers import make_controller
+    from ecotai.scenario import load_scenario
+    from ecotai.sim.cosim import run_simulation
+    from ecotai.sim.network import find_binary
+
+    net = tmp_path / "g3.net.xml"
+    subprocess.run([find_binary("netgenerate"), "--grid", "--grid.number", "3", "--grid.length", "250",
+                    "--grid.attach-length", "150", "-L", "2", "-S", "13.9", "-j", "traffic_light",
+                    "--tls.green.time", "25", "--tls.layout", "opposites", "-o", str(net)],
+                   check=True, capture_output=True)
+    toml = tmp_path / "g3.toml"
+    res = CliRunner().invoke(cli, ["scenario", "import", str(net), "--from", "left1A1", "--via", "B1B2",
+                                   "--to", "B2top1", "--out", str(toml)])
+    assert res.exit_code == 0, res.output
+    scen = load_scenario(toml)
+    out = run_simulation(scen, make_controller("eco", predictor="cv"), 0)
+    s = out.summary
+    assert s["status"] == "arrived" and s["collisions"] == 0 and s["red_light_violations"] == 0
+    assert s["overrides"].get(PERMISSIVE_YIELD, 0) >= 1
