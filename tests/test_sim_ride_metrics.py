@@ -64,6 +64,15 @@ def test_creep_in_the_open_counts():
     assert 9.5 <= m.creep_time_s <= 10.5
 
 
+def test_creep_explained_while_the_supervisor_holds_the_ego_at_a_permissive_green():
+    v = np.concatenate((np.linspace(0, 2, 11), np.full(100, 2.0)))  # 10 s at 2 m/s, nothing ahead
+    ov = [None] * len(v)
+    for k in range(11, 61):
+        ov[k] = "permissive_yield"  # 5 s of it: a priority car has the junction
+    m = _m(_trace(v, x0=100.0), overrides=ov)
+    assert 4.5 <= m.creep_time_s <= 5.5
+
+
 def test_launch_from_standstill_is_not_creep():
     v = np.concatenate((np.zeros(10), np.linspace(0, 10, 51), np.full(30, 10.0)))  # 2 m/s^2 start
     assert _m(_trace(v)).creep_time_s == 0.0

@@ -23,7 +23,9 @@ with the same comfort bounds.
        time whose stop line lies within ``explain_line_m`` ahead of the front
        bumper, and no stop sign not yet served (no stop below ``stop_speed_mps``
        within ``stop_zone_m`` before its line so far) within ``explain_line_m``
-       ahead.
+       ahead, and the supervisor is not holding it short of a permissive green's
+       line (``permissive_yield``: a priority car has the junction, so that line is
+       closed to the ego for the time).
 - ``overrides``: per supervisor rule, how often it became active (a run of
   consecutive steps with the same ``Command.override`` counts once).
 """
@@ -37,7 +39,7 @@ import numpy as np
 
 from ecotai import spat
 from ecotai.config import param
-from ecotai.control.supervisor import EMERGENCIES
+from ecotai.control.supervisor import EMERGENCIES, PERMISSIVE_YIELD
 
 #: Supervisor rules that may exceed the comfort bounds (the supervisor's emergencies).
 EMERGENCY_RULES: tuple[str, ...] = EMERGENCIES
@@ -170,6 +172,7 @@ def ride_metrics(time_s, position_m, speed_mps, accel_mps2, gap_m, lead_speed_mp
     with np.errstate(invalid="ignore"):
         obstacle = np.isfinite(gap) & (gap <= settings.explain_gap_m) & (vl < settings.slow_lead_mps)
     line = _closed_line_near(t, x, v, signals, stop_signs, stop_zone_m, stop_speed_mps, settings.explain_line_m)
+    line |= np.array([rule == PERMISSIVE_YIELD for rule in ov[:n]], dtype=bool)
     creep = slow & ~obstacle & ~line
     return RideMetrics(max_accel_mps2=float(max(0.0, a.max())), max_decel_mps2=float(max(0.0, -a.min())),
                        comfort_exceed_s=round(float(np.count_nonzero(beyond & ~em)) * dt_s, 1),
