@@ -18,6 +18,7 @@ from ecotai.sim.permissive import (
     ego_clear_s,
     foe_arrive_s,
     must_yield,
+    yield_distance,
 )
 
 P = YieldParams()
@@ -47,6 +48,19 @@ def test_junction_of_internal_lanes():
     assert _junction_of(":C1_12_0") == "C1"
     assert _junction_of(":cluster_1_2_3_4_0") == "cluster_1_2_3"
     assert _junction_of("C1C2_1") is None
+
+
+def test_yield_distance_for_a_minor_green_and_a_minor_road_link():
+    link = lambda state: ("C1C2_1", False, True, False, ":C1_12_0", state, "l", 10.0)  # noqa: E731
+    tls = lambda state, d: [("C1", 7, d, state)]  # noqa: E731
+    assert yield_distance(tls("g", 30.0), [link("g")], 30.0, False, 80.0) == 30.0
+    assert yield_distance(tls("G", 30.0), [link("G")], 30.0, False, 80.0) is None  # priority green
+    assert yield_distance(tls("r", 30.0), [link("r")], 30.0, False, 80.0) is None  # red: the plan stops
+    assert yield_distance(tls("g", 120.0), [link("g")], 120.0, False, 80.0) is None  # not yet
+    assert yield_distance([], [link("m")], 25.0, False, 80.0) == 25.0  # minor road, no light
+    assert yield_distance([], [link("M")], 25.0, False, 80.0) is None
+    assert yield_distance(tls("g", 300.0), [link("m")], 25.0, False, 80.0) == 25.0  # the light is far
+    assert yield_distance(tls("g", 5.0), [link("g")], 5.0, True, 80.0) is None  # inside: committed
 
 
 def test_supervisor_holds_the_ego_short_of_a_permissive_line_while_it_must_yield():

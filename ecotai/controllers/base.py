@@ -101,10 +101,11 @@ class Observation:
     stop_cross_reason: str | None = None
     """Why (which car, how far, how soon), for the supervisor's override reason."""
     yield_line_m: float | None = None
-    """Route position of the stop line of the next light when it shows the ego a permissive
-    green (SUMO's ``g``: go, but yield) and a priority vehicle of another approach could reach
-    the junction before the ego has cleared it (``ecotai.sim.permissive``); None otherwise
-    (no such light within its watch distance, the way is clear, or not observed)."""
+    """Route position of the stop line ahead where the ego's movement must yield — a light's
+    permissive green (SUMO's ``g``) or the minor road of a priority junction (``m``) — while a
+    priority vehicle of another approach could reach the junction before the ego has cleared
+    it (``ecotai.sim.permissive``); None otherwise (none within the watch distance, the way is
+    clear, or not observed)."""
     yield_reason: str | None = None
     """Why, with ``yield_line_m`` (which car, how far, how soon)."""
 

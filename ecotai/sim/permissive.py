@@ -1,16 +1,18 @@
-"""Permissive movements at traffic lights: the ego yields on a minor green.
+"""Yielding movements: the ego yields on a minor green and on the minor road of a priority junction.
 
 A light's link state ``g`` (lower case) is a *permissive* green: the movement may go but must
 yield to the priority (``G``) movements that cross it — the classic case is a left turn through
-oncoming traffic at a two-phase light (``netgenerate --tls.layout opposites``). SUMO's drivers
-yield there on their own. An ego driven from outside (``setSpeedMode``) does not, and SUMO's
+oncoming traffic at a two-phase light (``netgenerate --tls.layout opposites``). At an
+unsignalized priority junction the minor road's links are ``m`` and yield to the major road's
+``M`` (a yield sign; ``priority_stop`` minor links, ``s``, are stop signs and handled by the
+all-way-stop logic). SUMO's drivers yield there on their own. An ego driven from outside (``setSpeedMode``) does not, and SUMO's
 own foe test (``vehicle.getNextLinks(...)[i][3]``, ``vehicle.getJunctionFoes``) reports no
 foe for it because it registers no approach: on a generated grid the eco car turned left into an
 oncoming car (a collision). The SPaT only says green.
 
-:class:`PermissiveLinks` reads, every control step while the ego's next light shows it a
-permissive green within ``watch_m``, the vehicles of the junction's other approaches whose own
-next link there is a priority green, and those inside the junction off the ego's path;
+:class:`PermissiveLinks` reads, every control step while a yielding movement of the ego lies
+within ``watch_m`` (:func:`yield_distance`), the vehicles of the junction's other approaches
+whose own next link there has the priority, and those inside the junction off the ego's path;
 :func:`must_yield` judges whether one of them can reach the junction before the ego has cleared
 it (with a margin). The observation then carries the light's stop line (``Observation.yield_line_m``)
 and the reason; the supervisor's ``permissive_yield`` rule holds the ego short of that line.
@@ -91,6 +93,27 @@ def must_yield(to_line_m: float, speed_mps: float, crossing_m: float, length_m: 
     return None
 
 
+#: Link states that must yield (SUMO: a minor green at a light, a minor link of a priority junction).
+YIELD_STATES = ("g", "m")
+#: Link states with the right of way over them (a priority green, a major link, a light that is off).
+PRIORITY_STATES = ("G", "M", "O")
+
+
+def yield_distance(tls, links, lane_left_m: float, on_internal: bool, watch_m: float) -> float | None:
+    """Distance to the stop line where the ego must yield [m], or None: the next light within
+    ``watch_m`` shows its movement a permissive green (``getNextTLS`` rows ``(id, index,
+    distance, state)``), or, with no light that close, the link at the end of its lane is a
+    minor link (``getNextLinks`` rows, state at index 5) and that end is ``lane_left_m`` ahead.
+    None on an internal lane (the ego is inside a junction: committed)."""
+    if on_internal:
+        return None
+    if tls and tls[0][2] <= watch_m:
+        return float(tls[0][2]) if tls[0][3] == "g" else None
+    if links and links[0][5] == "m" and lane_left_m <= watch_m:
+        return float(lane_left_m)
+    return None
+
+
 def _junction_of(internal_lane: str) -> str | None:
     """``:<junction>_<link>_<lane>`` -> ``<junction>`` (None for a normal lane)."""
     if not internal_lane.startswith(":"):
@@ -124,7 +147,7 @@ class PermissiveLinks:
                 if d > self.p.foe_watch_m:
                     continue
                 links = ls.vehicle.getNextLinks(vid)
-                if links and links[0][5] == "G" and _junction_of(links[0][4]) == junction:
+                if links and links[0][5] in PRIORITY_STATES and _junction_of(links[0][4]) == junction:
                     out.append(Foe(vid, d, ls.vehicle.getSpeed(vid)))
         prefix = f":{junction}_"
         own = own_internal.rsplit("_", 1)[0]
@@ -140,16 +163,16 @@ class PermissiveLinks:
 
     def step(self, ls, x_m: float, v_mps: float) -> tuple[float | None, str | None]:
         """(route position of the stop line the ego must wait short of, why) now; (None, None) when
-        its next light does not show it a permissive green within ``watch_m`` or it may go."""
+        no yielding movement (``yield_distance``) lies within ``watch_m`` or it may go."""
         try:
             tls = ls.vehicle.getNextTLS(S.EGO_ID)
             links = ls.vehicle.getNextLinks(S.EGO_ID)
+            lane = ls.vehicle.getLaneID(S.EGO_ID)
+            left = ls.lane.getLength(lane) - ls.vehicle.getLanePosition(S.EGO_ID)
         except ls.TraCIException:
             return None, None
-        if not tls or not links:
-            return None, None
-        _, _, dist, state = tls[0]
-        if state != "g" or dist > self.p.watch_m:
+        dist = yield_distance(tls, links, left, lane.startswith(":"), self.p.watch_m)
+        if dist is None or not links:
             return None, None
         own = links[0][4]
         junction = _junction_of(own)
@@ -158,4 +181,6 @@ class PermissiveLinks:
         line = x_m + dist
         why = must_yield(dist, v_mps, crossing_length_m(self.rm.lane_offsets, line), self.length_m,
                          self._foes(ls, junction, own), self.p)
+        if why is not None and links[0][5] == "m":
+            why = why.replace("permissive green", "minor road")
         return (line, why) if why is not None else (None, None)
