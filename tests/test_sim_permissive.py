@@ -17,6 +17,7 @@ from ecotai.sim.permissive import (
     _junction_of,
     ego_clear_s,
     foe_arrive_s,
+    lane_clear_m,
     must_yield,
     yield_distance,
 )
@@ -42,6 +43,20 @@ def test_must_yield_to_a_priority_car_that_arrives_before_the_ego_has_cleared():
     assert must_yield(0.0, 0.0, 20.0, 4.5, [far]) is None
     assert must_yield(0.0, 0.0, 20.0, 4.5, []) is None
     assert "inside the junction" in must_yield(0.0, 0.0, 20.0, 4.5, [Foe("x", 0.0, 3.0, in_junction=True)])
+
+
+def test_a_near_lane_is_crossed_before_a_far_one():
+    """An eastbound ego at its line (0, 0): a southbound lane ending 1.6 m east of the line is
+    crossed after 3.2 m, a northbound lane ending 8 m east after 9.6 m; a lane behind the line
+    counts from 0. A car on the near lane only has to wait out the ego's crossing of that lane."""
+    assert lane_clear_m((0.0, 0.0), (1.0, 0.0), (1.6, 6.0), 3.2) == pytest.approx(3.2)
+    assert lane_clear_m((0.0, 0.0), (1.0, 0.0), (8.0, -6.0), 3.2) == pytest.approx(9.6)
+    assert lane_clear_m((0.0, 0.0), (1.0, 0.0), (-5.0, 6.0), 3.2) == 0.0
+    t_near = ego_clear_s(0.0, 0.0, 3.2, 4.5, P.ego_accel_mps2)
+    t_far = ego_clear_s(0.0, 0.0, 9.6, 4.5, P.ego_accel_mps2)
+    d = 14.0 * (0.5 * (t_near + t_far) + P.margin_s)  # arrives between the two clearing times
+    assert must_yield(0.0, 0.0, 20.0, 4.5, [Foe("near", d, 14.0, clear_m=3.2)]) is None
+    assert must_yield(0.0, 0.0, 20.0, 4.5, [Foe("far", d, 14.0, clear_m=9.6)]) is not None
 
 
 def test_junction_of_internal_lanes():

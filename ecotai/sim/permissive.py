@@ -13,8 +13,8 @@ oncoming car (a collision). The SPaT only says green.
 :class:`PermissiveLinks` reads, every control step while a yielding movement of the ego lies
 within ``watch_m`` (:func:`yield_distance`), the vehicles of the junction's other approaches
 whose own next link there has the priority, and those inside the junction off the ego's path;
-:func:`must_yield` judges whether one of them can reach the junction before the ego has cleared
-it (with a margin). The observation then carries the light's stop line (``Observation.yield_line_m``)
+:func:`must_yield` judges whether one of them can reach its line before the ego has crossed that
+car's lane (``lane_clear_m``: near lanes are crossed first) with its length and a margin. The observation then carries the light's stop line (``Observation.yield_line_m``)
 and the reason; the supervisor's ``permissive_yield`` rule holds the ego short of that line.
 """
 
@@ -38,6 +38,9 @@ class Foe:
     """Its front's distance to its own stop line (0 inside the junction) [m]."""
     speed_mps: float
     in_junction: bool = False
+    clear_m: float | None = None
+    """How far past its line the ego has crossed this car's lane (``lane_clear_m``) [m]; None:
+    the whole crossing."""
 
 
 @dataclass(frozen=True)
@@ -80,13 +83,15 @@ def foe_arrive_s(foe: Foe, p: YieldParams) -> float:
 
 def must_yield(to_line_m: float, speed_mps: float, crossing_m: float, length_m: float, foes,
                p: YieldParams = YieldParams()) -> str | None:
-    """Why the ego must wait short of its line (the first foe that arrives before it has cleared
-    the junction plus ``margin_s``), or None when it may go."""
-    t_clear = ego_clear_s(to_line_m, speed_mps, crossing_m, length_m, p.ego_accel_mps2)
+    """Why the ego must wait short of its line (the first foe that arrives before the ego has
+    crossed that foe's lane — ``Foe.clear_m``, else the whole ``crossing_m`` — plus its length and
+    ``margin_s``), or None when it may go."""
     for f in sorted(foes, key=lambda f: foe_arrive_s(f, p)):
         t = foe_arrive_s(f, p)
         if f.in_junction:
             return f"{f.vehicle_id} is inside the junction"
+        cross = crossing_m if f.clear_m is None else min(f.clear_m, crossing_m)
+        t_clear = ego_clear_s(to_line_m, speed_mps, cross, length_m, p.ego_accel_mps2)
         if t < t_clear + p.margin_s:
             return (f"permissive green: {f.vehicle_id} has the right of way, {f.to_line_m:.0f} m out at "
                     f"{f.speed_mps:.1f} m/s, there in {t:.1f} s (the ego clears in {t_clear:.1f} s)")
@@ -114,6 +119,15 @@ def yield_distance(tls, links, lane_left_m: float, on_internal: bool, watch_m: f
     return None
 
 
+def lane_clear_m(ego_end, ego_dir, foe_end, foe_width_m: float) -> float:
+    """How far past its stop line (``ego_end``, heading the unit vector ``ego_dir``) the ego has
+    crossed a foe lane whose stop line is at ``foe_end`` [m]: the foe lane's offset along the ego's
+    heading plus half its width, at least 0 (straight crossings: a perpendicular lane lies across
+    the ego's path where it ends; the near lanes are crossed first)."""
+    along = (foe_end[0] - ego_end[0]) * ego_dir[0] + (foe_end[1] - ego_end[1]) * ego_dir[1]
+    return max(0.0, along + foe_width_m / 2.0)
+
+
 def _junction_of(internal_lane: str) -> str | None:
     """``:<junction>_<link>_<lane>`` -> ``<junction>`` (None for a normal lane)."""
     if not internal_lane.startswith(":"):
@@ -128,13 +142,27 @@ class PermissiveLinks:
     def __init__(self, rm: RouteMap, ego_length_m: float, params: YieldParams = YieldParams()):
         self.rm, self.length_m, self.p = rm, ego_length_m, params
         self._approaches: dict[str, tuple[str, ...]] = {}
+        self._clear: dict[tuple[str, str], float | None] = {}
 
     def _edges(self, ls, junction: str) -> tuple[str, ...]:
         if junction not in self._approaches:
             self._approaches[junction] = cross_approaches(ls, junction, self.rm.lane_offsets).edges
         return self._approaches[junction]
 
-    def _foes(self, ls, junction: str, own_internal: str) -> list[Foe]:
+    def _clear_m(self, ls, ego_lane: str, foe_lane: str) -> float | None:
+        key = (ego_lane, foe_lane)
+        if key not in self._clear:
+            try:
+                (ax, ay), (px, py) = ls.lane.getShape(ego_lane)[-2:]
+                q = ls.lane.getShape(foe_lane)[-1]
+                n = math.hypot(px - ax, py - ay)
+                self._clear[key] = (lane_clear_m((px, py), ((px - ax) / n, (py - ay) / n), q,
+                                                 ls.lane.getWidth(foe_lane)) if n > 0 else None)
+            except ls.TraCIException:
+                self._clear[key] = None
+        return self._clear[key]
+
+    def _foes(self, ls, junction: str, own_internal: str, ego_lane: str) -> list[Foe]:
         out = []
         for edge in self._edges(ls, junction):
             try:
@@ -148,7 +176,7 @@ class PermissiveLinks:
                     continue
                 links = ls.vehicle.getNextLinks(vid)
                 if links and links[0][5] in PRIORITY_STATES and _junction_of(links[0][4]) == junction:
-                    out.append(Foe(vid, d, ls.vehicle.getSpeed(vid)))
+                    out.append(Foe(vid, d, ls.vehicle.getSpeed(vid), clear_m=self._clear_m(ls, ego_lane, lane)))
         prefix = f":{junction}_"
         own = own_internal.rsplit("_", 1)[0]
         for vid in ls.vehicle.getIDList():
@@ -180,7 +208,7 @@ class PermissiveLinks:
             return None, None
         line = x_m + dist
         why = must_yield(dist, v_mps, crossing_length_m(self.rm.lane_offsets, line), self.length_m,
-                         self._foes(ls, junction, own), self.p)
+                         self._foes(ls, junction, own, lane), self.p)
         if why is not None and links[0][5] == "m":
             why = why.replace("permissive green", "minor road")
         return (line, why) if why is not None else (None, None)
