@@ -21,6 +21,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+from ecotai.study.spec import baseline_eco_study_toml
+
 #: name -> (netgenerate options, route as (from, via, to) edges; via may be None)
 NETWORKS: dict[str, tuple[list[str], tuple[str, str | None, str]]] = {
     "g5tl": (["--grid", "--grid.number", "5", "--grid.length", "350", "--grid.attach-length", "200",
@@ -79,10 +81,7 @@ def main() -> None:
     if unknown:
         raise SystemExit(f"--only: unknown network(s) {', '.join(unknown)} (allowed: {', '.join(NETWORKS)})")
     tomls = build(args.out, names)
-    listed = ", ".join(f'"{p}"' for p in tomls)
-    (args.out / "study.toml").write_text(
-        f'[study]\nname = "generated-networks"\nscenarios = [{listed}]\ndepartures = [0, 1]\n'
-        f'seeds = {{ count = 1 }}\ndrivers = ["idm"]\nruns = ["baseline", "eco:gru"]\n')
+    (args.out / "study.toml").write_text(baseline_eco_study_toml("generated-networks", tomls))
     print(f"{len(tomls)} scenarios and study.toml in {args.out}")
 
 

@@ -21,6 +21,8 @@ import random
 import re
 from pathlib import Path
 
+from ecotai.study.spec import baseline_eco_study_toml
+
 SUITE = Path(__file__).resolve().parents[1] / "ecotai" / "data" / "scenarios" / "suite"
 
 
@@ -47,10 +49,7 @@ def main() -> None:
         dest = args.out / f"{f.stem}_fz.toml"
         dest.write_text(shifted(f.read_text(), rng.choice(shifts), 7))
         files.append(str(dest.resolve()))
-    names = ", ".join(f'"{p}"' for p in files)
-    (args.out / "study.toml").write_text(
-        f'[study]\nname = "suite-shifted"\nscenarios = [{names}]\ndepartures = [0, 1]\n'
-        f'seeds = {{ count = 1 }}\ndrivers = ["idm"]\nruns = ["baseline", "eco:gru"]\n')
+    (args.out / "study.toml").write_text(baseline_eco_study_toml("suite-shifted", files))
     print(f"{len(files)} scenarios and study.toml in {args.out}")
 
 

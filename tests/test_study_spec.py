@@ -12,7 +12,7 @@ from ecotai.cli.main import cli
 
 from ecotai.errors import ConfigError, EcotaiError
 from ecotai.study.results import ResultsStore
-from ecotai.study.spec import load_study, trip_seed
+from ecotai.study.spec import baseline_eco_study_toml, load_study, trip_seed
 from ecotai.study.summary import JSON_KEYS, mean_ci95, summarize, t_quantile
 
 DATA = Path(__file__).parent / "data"
@@ -180,3 +180,15 @@ def test_results_table_reads_whole_while_a_study_rewrites_it(tmp_path):
         stop.set()
         t.join()
     assert reads > 20
+
+
+def test_baseline_eco_study_toml_loads_as_the_study_the_scripts_write(tmp_path):
+    suite = Path(__file__).resolve().parents[1] / "ecotai" / "data" / "scenarios" / "suite"
+    files = [suite / "no_lead.toml", suite / "short_greens.toml"]
+    path = tmp_path / "study.toml"
+    path.write_text(baseline_eco_study_toml("pair", files))
+    spec = load_study(path)
+    assert spec.name == "pair" and [s.name for s in spec.scenarios] == ["no_lead", "short_greens"]
+    assert spec.departures == (0, 1) and spec.drivers == ("idm",) and len(spec.seeds) == 1
+    assert spec.runs == (("baseline", None), ("eco", "gru"))
+    assert len(spec.trips()) == 2 * 2 * 2

@@ -32,6 +32,10 @@ class SignalInfo:
     position_m: float
     green_windows: tuple[tuple[float, float], ...]
 
+    def green_at(self, t_s: float, end_margin_s: float = 0.0) -> bool:
+        """Whether absolute time ``t_s`` [s] lies in a green window less ``end_margin_s`` at its end."""
+        return any(a <= t_s <= b - end_margin_s for a, b in self.green_windows)
+
 
 @dataclass(frozen=True)
 class LeadForecast:

@@ -301,7 +301,7 @@ class Planner:
         back, margin = self.settings.stop_setback_m, self.mpc.green_end_margin_s
         for sig in signals:
             if boundary_of(rg, sig.position_m - back) == k:
-                return not any(a <= t_s <= b - margin for a, b in sig.green_windows)
+                return not sig.green_at(t_s, margin)
         return False
 
     def _slack_priced(self, cost_row: np.ndarray, length_m: float, v0_mps: float) -> np.ndarray:

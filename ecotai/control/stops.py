@@ -19,8 +19,7 @@ def crept_to_closed_line(x_m: float, now_s: float, signals: list[SignalInfo], se
     """The ego is past a signal's set-back boundary but short of its line while the signal is
     not green (the horizon would start at or beyond the line and lose the signal)."""
     for sig in signals:
-        if sig.position_m - setback_m - 1e-6 <= x_m < sig.position_m and not any(
-                a <= now_s <= b - end_margin_s for a, b in sig.green_windows):
+        if sig.position_m - setback_m - 1e-6 <= x_m < sig.position_m and not sig.green_at(now_s, end_margin_s):
             return True
     return False
 

@@ -154,21 +154,24 @@ class Supervisor:
         return served_now
 
     # ------------------------------------------------------------------ rules
+    def braking_cap(self, v_end_mps: float, d_m: float, hold_s: float) -> float:
+        """The speed wanted one call period (``hold_s`` [s]) ahead on the comfort-deceleration profile
+        that reaches ``v_end_mps`` ``d_m`` ahead [m/s]: never below ``v_end_mps``, and that speed
+        itself once ``d_m`` <= 0."""
+        if d_m <= 0:
+            return v_end_mps
+        b = self.decel_mps2
+        return max(v_end_mps, math.sqrt(v_end_mps * v_end_mps + 2 * b * d_m) - b * hold_s)
+
     def limit_cap(self, x_m: float, hold_s: float) -> tuple[float, str | None]:
         """The ``speed_limit`` rule's cap at route position x_m [m/s] and what sets it: the limit
         of the segment the ego is in, or the braking profile at the comfort deceleration into a
         lower one ahead, as the speed wanted one call period ahead (``hold_s`` [s])."""
         cap, why = math.inf, None
-        b, lead = self.decel_mps2, self.settings.speed_limit_lead_m
         for a, e, lim in self.segments:
             if e <= x_m:
                 continue
-            if a <= x_m:
-                c = lim
-            else:
-                d = a - x_m - lead
-                c = math.sqrt(lim * lim + 2 * b * max(d, 0.0)) - b * hold_s if d > 0 else lim
-                c = max(c, lim)
+            c = lim if a <= x_m else self.braking_cap(lim, a - x_m - self.settings.speed_limit_lead_m, hold_s)
             if c < cap:
                 cap, why = c, f"{lim:.2f} m/s limit from {a:.1f} m"
         return cap, why
@@ -194,30 +197,27 @@ class Supervisor:
             self.in_fallback = True
         else:
             self.in_fallback = False
-        cap, why_cap = self.limit_cap(obs.position_m, hold_s)
-        if cap < target:
-            target = cap
-            if rule is None:
-                rule, reason = SPEED_LIMIT, why_cap
+
+        def cap(speed: float, name: str, why: str | None) -> None:
+            # a cap lowers the target; the first rule that applies names the override
+            nonlocal target, rule, reason
+            if speed < target:
+                target = speed
+                if rule is None:
+                    rule, reason = name, why
+
+        limit, why_limit = self.limit_cap(obs.position_m, hold_s)
+        cap(limit, SPEED_LIMIT, why_limit)
         line = getattr(obs, "yield_line_m", None)
         if line is not None and obs.position_m < line:
-            b = self.decel_mps2
-            d = line - obs.position_m - self.th.line_gap_m
-            cap = max(0.0, math.sqrt(2 * b * max(d, 0.0)) - b * hold_s)
-            if cap < target:
-                target = cap
-                if rule is None:
-                    rule, reason = PERMISSIVE_YIELD, obs.yield_reason or "permissive green: yield"
+            cap(self.braking_cap(0.0, line - obs.position_m - self.th.line_gap_m, hold_s), PERMISSIVE_YIELD,
+                obs.yield_reason or "permissive green: yield")
         if pend is not None:
             # stopping profile to the stop sign, as the speed wanted one call period ahead
             d = pend - obs.position_m - self.th.stop_sign_target_m
             if d < self.settings.stop_approach_m:
-                b = self.decel_mps2
-                cap = max(0.0, math.sqrt(2 * b * max(d, 0.0)) - b * hold_s)
-                if cap < target:
-                    target = cap
-                    if rule is None:
-                        rule, reason = STOP_APPROACH, f"stop sign at {pend:.1f} m, {d:.1f} m to the stop point"
+                cap(self.braking_cap(0.0, d, hold_s), STOP_APPROACH,
+                    f"stop sign at {pend:.1f} m, {d:.1f} m to the stop point")
         why = "dwell"
         if obs.position_m < self.stop_line_m and obs.time_s >= self.hold_until - 1e-9:
             # dwell over, not yet past the line (standing, or rolling up to it)

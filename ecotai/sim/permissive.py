@@ -26,7 +26,7 @@ from dataclasses import dataclass
 from ecotai.sim import sumo as S
 from ecotai.sim.allway import crossing_length_m
 from ecotai.sim.network import RouteMap
-from ecotai.sim.sensors import cross_approaches
+from ecotai.sim.sensors import approach_vehicles, cross_approaches, junction_vehicles
 
 
 @dataclass(frozen=True)
@@ -164,29 +164,16 @@ class PermissiveLinks:
 
     def _foes(self, ls, junction: str, own_internal: str, ego_lane: str) -> list[Foe]:
         out = []
-        for edge in self._edges(ls, junction):
-            try:
-                vids = ls.edge.getLastStepVehicleIDs(edge)
-            except ls.TraCIException:
-                continue
-            for vid in vids:
-                lane = ls.vehicle.getLaneID(vid)
-                d = ls.lane.getLength(lane) - ls.vehicle.getLanePosition(vid)
-                if d > self.p.foe_watch_m:
-                    continue
-                links = ls.vehicle.getNextLinks(vid)
-                if links and links[0][5] in PRIORITY_STATES and _junction_of(links[0][4]) == junction:
-                    out.append(Foe(vid, d, ls.vehicle.getSpeed(vid), clear_m=self._clear_m(ls, ego_lane, lane)))
-        prefix = f":{junction}_"
+        for vid, lane, d in approach_vehicles(ls, self._edges(ls, junction), self.p.foe_watch_m):
+            links = ls.vehicle.getNextLinks(vid)
+            if links and links[0][5] in PRIORITY_STATES and _junction_of(links[0][4]) == junction:
+                out.append(Foe(vid, d, ls.vehicle.getSpeed(vid), clear_m=self._clear_m(ls, ego_lane, lane)))
         own = own_internal.rsplit("_", 1)[0]
-        for vid in ls.vehicle.getIDList():
-            if vid == S.EGO_ID:
-                continue
-            lane = ls.vehicle.getLaneID(vid)
-            # on the ego's own path through the junction (its internal lanes are route lanes): a
-            # car ahead of it, the radar's, not a foe
-            if lane.startswith(prefix) and lane.rsplit("_", 1)[0] != own and lane not in self.rm.lane_offsets:
-                out.append(Foe(vid, 0.0, ls.vehicle.getSpeed(vid), in_junction=True))
+        # off the ego's path through the junction (its internal lanes are route lanes, and other
+        # lanes of its own internal edge): a car ahead of it is the radar's, not a foe
+        out += [Foe(vid, 0.0, ls.vehicle.getSpeed(vid), in_junction=True)
+                for vid, lane in junction_vehicles(ls, junction, S.EGO_ID, self.rm.lane_offsets)
+                if lane.rsplit("_", 1)[0] != own]
         return out
 
     def step(self, ls, x_m: float, v_mps: float) -> tuple[float | None, str | None]:

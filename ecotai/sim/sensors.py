@@ -140,8 +140,17 @@ def cross_cars(ls, junction_id: str, ego_id: str, own_lanes=(), watch_m: float =
     """
     if approaches is None:
         approaches = cross_approaches(ls, junction_id, own_lanes)
-    out = []
-    for edge in approaches.edges:
+    out = [CrossCar(vid, d, ls.vehicle.getSpeed(vid), stops=lane not in approaches.major_lanes)
+           for vid, lane, d in approach_vehicles(ls, approaches.edges, watch_m)]
+    out += [CrossCar(vid, 0.0, ls.vehicle.getSpeed(vid), in_junction=True)
+            for vid, _ in junction_vehicles(ls, junction_id, ego_id, own_lanes)]
+    return tuple(out)
+
+
+def approach_vehicles(ls, edges, watch_m: float):
+    """``(id, lane, distance to the lane's end [m])`` of the vehicles on ``edges`` whose front is
+    within ``watch_m`` of the end of its lane (its stop line); edges not in the network are skipped."""
+    for edge in edges:
         try:
             vids = ls.edge.getLastStepVehicleIDs(edge)
         except ls.TraCIException:
@@ -150,14 +159,20 @@ def cross_cars(ls, junction_id: str, ego_id: str, own_lanes=(), watch_m: float =
             lane = ls.vehicle.getLaneID(vid)
             d = ls.lane.getLength(lane) - ls.vehicle.getLanePosition(vid)
             if d <= watch_m:
-                out.append(CrossCar(vid, d, ls.vehicle.getSpeed(vid), stops=lane not in approaches.major_lanes))
+                yield vid, lane, d
+
+
+def junction_vehicles(ls, junction_id: str, ego_id: str, own_lanes=()):
+    """``(id, lane)`` of every vehicle but ``ego_id`` inside junction ``junction_id`` (on one of its
+    internal lanes ``:<id>_…``) except on ``own_lanes`` (the ego's path: a car ahead there is the
+    radar's)."""
     internal = f":{junction_id}_"
     for vid in ls.vehicle.getIDList():
         if vid == ego_id or not ls.vehicle.getRoadID(vid).startswith(internal):
             continue
-        if ls.vehicle.getLaneID(vid) not in own_lanes:
-            out.append(CrossCar(vid, 0.0, ls.vehicle.getSpeed(vid), in_junction=True))
-    return tuple(out)
+        lane = ls.vehicle.getLaneID(vid)
+        if lane not in own_lanes:
+            yield vid, lane
 
 
 def junction_conflict(ls, ego_lane: str, cross_lanes) -> ConflictGeometry | None:

@@ -257,6 +257,15 @@ def build_controller(run: str, opts: dict[str, Any], source: str = "overrides"):
     return make_controller(ctrl, **opts)
 
 
+def baseline_eco_study_toml(name: str, scenarios) -> str:
+    """The text of a study file that runs the baseline and eco + GRU-ED on every scenario file in
+    ``scenarios`` (absolute paths), departures 0 and 1, one seed, the IDM driver (what the
+    scripts that write scenario sets — shifted suite offsets, generated networks — put beside them)."""
+    listed = ", ".join(f'"{p}"' for p in scenarios)
+    return (f'[study]\nname = "{name}"\nscenarios = [{listed}]\ndepartures = [0, 1]\n'
+            f'seeds = {{ count = 1 }}\ndrivers = ["idm"]\nruns = ["baseline", "eco:gru"]\n')
+
+
 def load_study(path: str | Path) -> StudySpec:
     """Read and validate a study file (any bad entry raises ``ConfigError`` naming the file and the field)."""
     path = Path(path)
