@@ -68,7 +68,7 @@ def test_empty_file_is_the_defaults(tmp_path):
     ("[tracker]\ncommand_bsg = 1\n", "tracker.command_bsg", ["expected true or false, got 1"]),
     ("[problem]\nmin_stage_m = 20.0\n", "problem.min_stage_m", ["must be below dd_m = 10 m", "allowed: < 10 m)"]),
     ("planner = 3\n", "planner", ["expected a table, got 3"]),
-    ("[plannr]\nhorizon_stages = 30\n", "plannr", ["unknown key", "gap, planner, problem, safety, supervisor, th_s"]),
+    ("[plannr]\nhorizon_stages = 30\n", "plannr", ["unknown key", "gap, planner, problem, release, safety, supervisor, th_s"]),
     ("[planner]\nhorizon_stage = 30\n", "planner.horizon_stage", ["unknown key", "horizon_stages, horizon_time_s"]),
     ("[planner\n", "<file>", ["malformed TOML"]),
 ])

@@ -9,7 +9,9 @@ changed) starts a new history: until it holds Th of samples the forecast is cons
 velocity (the predictor is only given complete histories). The forecast is the
 lead's present position and speed plus the predicted speed every
 ``pred_dt_s``; a standing lead is forecast to stand
-(``Thresholds.forecast_standing_lead_mps``). The oracle's true future
+(``Thresholds.forecast_standing_lead_mps``) unless it stands at a stop line whose
+release the ego knows, and a lead moving off such a line is forecast to
+accelerate at least gently to the limit (``ecotai.control.release``). The oracle's true future
 is injected by whoever simulates the trip (``set_truth``): this module never
 runs a simulation.
 """
@@ -49,6 +51,9 @@ class LeadForecast:
     """Predicted speed at now + dt·(1, 2, ...) [m/s]."""
     pred_dt_s: float = HISTORY_DT_S
     """Step of ``pred_speed_mps`` [s]."""
+    release_s: float | None = None
+    """Absolute time [s] a standing lead is forecast to move off its stop line
+    (``ecotai.control.release``); None when it is not a release forecast."""
 
 
 class LeadHistory:
@@ -93,8 +98,11 @@ class Forecaster:
     """Lead history + predictor -> ``LeadForecast`` (None without a lead in radar range)."""
 
     def __init__(self, predictor, n_hist: int, n_pred: int, standing_mps: float, route_signals_m,
-                 v2i_range_m: float, oracle: bool = False, green_pass_margin_s: float | None = None):
+                 v2i_range_m: float, oracle: bool = False, green_pass_margin_s: float | None = None,
+                 release=None):
         self.pred = predictor
+        #: ``ecotai.control.release.LeadRelease`` (None: a standing lead is always forecast to stand)
+        self.release = release
         self.history = LeadHistory(n_hist)
         self.n_pred = int(n_pred)
         self.standing_mps = standing_mps
@@ -166,5 +174,16 @@ class Forecaster:
                 pred = np.zeros_like(pred)
             elif self.through_green(obs):
                 pred = np.maximum(pred, float(obs.lead.speed_mps))
+            # ... but may be in the stop line it stands at, or comes to a stand at
+            rel = None if self.release is None else self.release.predict(
+                obs, pred, HISTORY_DT_S, self.standing_mps)
+            if rel is not None:
+                return LeadForecast(position_m=obs.position_m + obs.lead.gap_m,
+                                    speed_mps=obs.lead.speed_mps, pred_speed_mps=rel[0],
+                                    pred_dt_s=HISTORY_DT_S, release_s=rel[1])
+            launch = None if self.release is None else self.release.launch(
+                obs, self.history.array(), pred, HISTORY_DT_S, self.standing_mps)
+            if launch is not None:
+                pred = launch
         return LeadForecast(position_m=obs.position_m + obs.lead.gap_m, speed_mps=obs.lead.speed_mps,
                             pred_speed_mps=pred, pred_dt_s=HISTORY_DT_S)

@@ -24,6 +24,7 @@ from ecotai.control.forecast import HISTORY_DT_S, Forecaster, SignalInfo
 from ecotai.control.plan import PlanMode, PlanResult
 from ecotai.control.planner import Planner
 from ecotai.control.planner_settings import PlannerSettings
+from ecotai.control.release import LeadRelease, ReleaseSettings
 from ecotai.control.safety import GapParams, SafetyParams
 from ecotai.control.supervisor import NO_PLAN, SAFE_GAP, Supervisor, SupervisorSettings
 from ecotai.control.thresholds import Thresholds
@@ -64,6 +65,8 @@ class EcoSettings:
     """Stop-sign rules."""
     thresholds: Thresholds = Thresholds()
     """Standing speeds and stop distances used by every stage."""
+    release: ReleaseSettings = ReleaseSettings()
+    """When a lead standing at a stop line is forecast to move off (forecast stage)."""
     gap: GapParams = GapParams()
     """Safe-gap rule to the lead (planner constraint and fallback)."""
     safety: SafetyParams = SafetyParams()
@@ -210,7 +213,10 @@ class EcoController:
                                      int(round(st.th_s / HISTORY_DT_S)), int(round(st.tp_s / HISTORY_DT_S)),
                                      th.forecast_standing_lead_mps,
                                      self.route.signals_m, scenario.v2i_range_m, oracle=self.predictor == "oracle",
-                                     green_pass_margin_s=st.planner.green_end_margin_s)
+                                     green_pass_margin_s=st.planner.green_end_margin_s,
+                                     release=LeadRelease(st.release, self.route.stop_signs_m,
+                                                         self.route.speed_limit_at, st.gap.d0_m,
+                                                         ps.decel_max_mps2, period, th.ego_standing_mps))
         self.supervisor = Supervisor(st.gap, st.safety, st.supervisor, th, self.route.stop_signs_m,
                                      getattr(scenario, "stop_zone_m", 5.0),
                                      getattr(scenario, "stop_speed_mps", 0.1), ps.decel_max_mps2,
