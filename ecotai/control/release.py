@@ -86,32 +86,41 @@ class LeadRelease:
         k = int(d // self.settings.car_spacing_m)
         return k if k <= self.settings.max_cars_ahead else None
 
+    def _line_ahead(self, x_m: float, signals):
+        """The next stop line ahead of a car whose rear is at ``x_m`` and within the queue span
+        (``max_cars_ahead`` + 1 spacings): (line position [m], its ``SignalObs`` or None for a stop
+        sign, cars ahead of the car in its queue); None when none is near or the car is not
+        queued at it."""
+        s = self.settings
+        span = (s.max_cars_ahead + 1) * s.car_spacing_m
+        sig = min((g for g in signals if g.position_m > x_m), key=lambda g: g.position_m, default=None)
+        stop = min((x for x in self.stop_signs_m if x > x_m), default=None)
+        if sig is not None and (stop is None or sig.position_m <= stop):
+            line, sig_obs = sig.position_m, sig
+        elif stop is not None:
+            line, sig_obs = stop, None
+        else:
+            return None
+        k = self._cars_ahead(line, x_m) if line - x_m <= span else None
+        return None if k is None else (line, sig_obs, k)
+
     def release_time_s(self, now_s: float, lead_rear_m: float, signals) -> float | None:
         """Absolute time [s] the lead standing with its rear at ``lead_rear_m`` moves off: at the
         next stop line ahead of it, if it queues there; None when unknown (no line near, too
         many cars ahead, the line's state not in SPaT, or a green that should already have
         released it)."""
         s = self.settings
-        span = (s.max_cars_ahead + 1) * s.car_spacing_m
-        sig = min((g for g in signals if g.position_m > lead_rear_m), key=lambda g: g.position_m,
-                  default=None)
-        stop = min((x for x in self.stop_signs_m if x > lead_rear_m), default=None)
-        if sig is not None and sig.position_m - lead_rear_m <= span and (
-                stop is None or sig.position_m <= stop):
-            k = self._cars_ahead(sig.position_m, lead_rear_m)
-            if k is None:
-                return None
-            onset = next((a for a, b in sig.green_windows if b > now_s), None)
-            if onset is None:
-                return None
-            release = onset + s.signal_startup_s + k * s.queue_headway_s
-            return release if release > now_s else None  # released, yet standing: reason unknown
-        if stop is not None and stop - lead_rear_m <= span:
-            k = self._cars_ahead(stop, lead_rear_m)
-            if k is None:
-                return None
+        line = self._line_ahead(lead_rear_m, signals)
+        if line is None:
+            return None
+        _, sig, k = line
+        if sig is None:  # a stop sign: each car ahead stops and waits in turn
             return now_s + s.stop_sign_wait_s * (k + 1)
-        return None
+        onset = next((a for a, b in sig.green_windows if b > now_s), None)
+        if onset is None:
+            return None
+        release = onset + s.signal_startup_s + k * s.queue_headway_s
+        return release if release > now_s else None  # released, yet standing: reason unknown
 
     def usable(self, now_s: float, release_s: float, room_m: float, ego_speed_mps: float) -> bool:
         """The release may shape the plan: the ego moves, at its present speed covers the
@@ -158,18 +167,14 @@ class LeadRelease:
         out[:i_stop] = pred[:i_stop]
         return out, rel
 
-    def _queued_line(self, x_m: float, now_s: float, signals) -> bool:
-        """A car standing with its rear at ``x_m`` queued at a line that has released it: within
-        ``max_cars_ahead`` spacings before a stop sign's line or a signal green now."""
-        s = self.settings
-        span = (s.max_cars_ahead + 1) * s.car_spacing_m
-        sig = min((g for g in signals if g.position_m > x_m), key=lambda g: g.position_m, default=None)
-        stop = min((x for x in self.stop_signs_m if x > x_m), default=None)
-        if sig is not None and (stop is None or sig.position_m <= stop):
-            if sig.position_m - x_m > span or self._cars_ahead(sig.position_m, x_m) is None:
-                return False
-            return any(a <= now_s <= b for a, b in sig.green_windows)
-        return stop is not None and stop - x_m <= span and self._cars_ahead(stop, x_m) is not None
+    def _released_from(self, x_m: float, now_s: float, signals) -> bool:
+        """A car that stood with its rear at ``x_m`` queued at a line that has released it: a stop
+        sign's, or a signal's green now."""
+        line = self._line_ahead(x_m, signals)
+        if line is None:
+            return False
+        sig = line[1]
+        return sig is None or any(a <= now_s <= b for a, b in sig.green_windows)
 
     def launch(self, obs, history: np.ndarray, pred_mps: np.ndarray, dt_s: float,
                standing_mps: float) -> np.ndarray | None:
@@ -192,7 +197,7 @@ class LeadRelease:
         rear = obs.position_m + obs.lead.gap_m
         x_stand = rear - float(np.sum(0.5 * (v_hist[j + 1:] + v_hist[j:-1]))) * dt_s
         cap = float(self.speed_limit_at(rear))
-        if v_now >= cap or not self._queued_line(x_stand, obs.time_s, obs.signals):
+        if v_now >= cap or not self._released_from(x_stand, obs.time_s, obs.signals):
             return None
         v = max(float(obs.speed_mps), 0.0)
         if v * self.period_s + v * v / (2.0 * self.decel) > obs.lead.gap_m - self.d0_m:
