@@ -4,6 +4,7 @@ Taichi against the NumPy reference on problems built from the real vehicle."""
 from __future__ import annotations
 
 import dataclasses
+import types
 
 import numpy as np
 import pytest
@@ -455,3 +456,43 @@ def test_the_boundary_just_ahead_of_an_ego_rolling_at_the_floor_is_free(mpc):
     assert not rules.free_boundaries(bp, glob, None, end_fixed=False, v0_mps=0.0)[1]
     rolling = rules.free_boundaries(bp, glob, None, end_fixed=False, v0_mps=rules.floor_mps)
     assert rolling[1] and not rolling[0]
+
+
+def test_when_the_true_green_ends_leave_no_plan_part_of_the_compensation_is_tried(mpc, monkeypatch):
+    """The compensated sweep's plan crosses after a true green end and the sweep with the true
+    ends finds none (its rounding): 1/2, then 1/4 of the compensation is swept, each rollout
+    checked against the true ends, and the first that keeps them is the plan."""
+    import ecotai.control.planner as planner_mod
+
+    now, x0 = 100.0, 200.0
+    line = 300.0 - PS.stop_setback_m
+    sig = SignalInfo(300.0, ((now - 10.0, now + (line - x0) / 12.0 + 2.0), (now + 80.0, now + 110.0)))
+    built = mpc.build(now, x0, 12.0, 0.55, [sig], None, ())
+    exact = np.asarray(built.exact_window_end, float)
+    comp = np.asarray(built.problem.window_end, float)
+    k = int(np.nonzero(np.isfinite(exact[:, 0]) & (exact[:, 0] >= 0))[0][0])
+    assert comp[k, 0] > exact[k, 0]  # the rounding compensation moved the green's end
+    swept = []
+
+    def solve(prob, start=None):
+        swept.append(float(np.asarray(prob.window_end)[k, 0]))
+        return len(swept)
+
+    def fake_rollout(prob, sol, *start):  # only the sweep at 1/4 of the compensation keeps the true ends
+        assert np.array_equal(np.asarray(prob.window_end), exact)  # checked against the true ends
+        share = (swept[sol - 1] - exact[k, 0]) / (comp[k, 0] - exact[k, 0])
+        ok = abs(share - 0.25) < 1e-9
+        return types.SimpleNamespace(feasible=np.array([True, ok]))
+
+    monkeypatch.setattr(mpc, "solve", solve)
+    monkeypatch.setattr(planner_mod, "rollout", fake_rollout)
+    chosen, sol, ro = mpc._solve_built(built)
+    shares = [(w - exact[k, 0]) / (comp[k, 0] - exact[k, 0]) for w in swept]
+    assert shares == pytest.approx([1.0, 0.0, 0.5, 0.25])
+    assert ro.feasible[-1] and sol == 4
+    assert np.asarray(chosen.problem.window_end)[k, 0] == pytest.approx(exact[k, 0] + 0.25 * (comp[k, 0] - exact[k, 0]))
+    off = dataclasses.replace(mpc.mpc, partial_compensation_tries=0)
+    monkeypatch.setattr(mpc, "mpc", off)
+    swept.clear()
+    _, _, ro = mpc._solve_built(built)
+    assert len(swept) == 2 and not ro.feasible[-1]  # without the retries: compensated, then exact

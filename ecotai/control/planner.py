@@ -70,6 +70,16 @@ class BuiltProblem:
             return self.problem
         return dataclasses.replace(self.problem, window_end=self.exact_window_end)
 
+    def partly_compensated(self, share: float) -> BuiltProblem:
+        """The problem with its green ends moved later by ``share`` (0..1) of the rounding
+        compensation (the true ends kept for the rollout)."""
+        exact = np.asarray(self.exact_window_end, float)
+        comp = np.asarray(self.problem.window_end, float)
+        moved = np.isfinite(exact) & np.isfinite(comp)
+        slack = np.subtract(comp, exact, out=np.zeros_like(comp), where=moved)
+        return dataclasses.replace(self, problem=dataclasses.replace(
+            self.problem, window_end=np.where(moved, exact + share * slack, comp)))
+
 
 class Planner:
     """Builds and solves the short-term problem on the long-term route grid."""
@@ -492,9 +502,18 @@ class Planner:
         ro = rollout(prob, sol, *start)
         if not ro.feasible[-1] and built.exact_window_end is not None:
             # the compensated green ends led to a plan later than a true end: solve exactly
+            compensated = built
             built = dataclasses.replace(built, problem=prob, exact_window_end=None)
             sol = self.solve(prob, start)
             ro = rollout(prob, sol, *start)
+            if not ro.feasible[-1]:
+                # the true ends lose the crossing to the sweep's rounding: part of the compensation
+                for n in range(1, self.mpc.partial_compensation_tries + 1):
+                    trial = compensated.partly_compensated(0.5 ** n)
+                    sol_t = self.solve(trial.problem, start)
+                    ro_t = rollout(prob, sol_t, *start)
+                    if ro_t.feasible[-1]:
+                        return trial, sol_t, ro_t
         return built, sol, ro
 
     def _trajectory(self, built: BuiltProblem, ro, now_s: float, x_m: float, v_mps: float,

@@ -68,6 +68,13 @@ class PlannerSettings:
     by that rounding along a drive at the current speed; the rollout checks the true green
     windows at the exact times, and if it finds no plan the problem is solved again with the
     true windows (so a plan is never later than a green's true end)."""
+    partial_compensation_tries: int = param(2, "-", low=0, high=8)
+    """When neither the compensated nor the true green ends give a plan whose rollout keeps the
+    true ends, the sweep is tried this many times more with 1/2, 1/4, ... of the rounding
+    compensation (0 = off). Why: the compensated sweep may cross later than a true end where
+    nothing downstream makes an early crossing pay (a red at the next signal that is waited
+    out anyway), while the true ends lose the crossing to the sweep's rounding; a smaller
+    share leaves the sweep less slack to spend [-]."""
     free_min_speed_mps: float = param(3.5, "m/s", low=0.0, high=10.0)
     """On a *free* boundary — no stop line (a signal's or a stop sign's set-back boundary), not
     the end of a horizon cut short by the lead or the route, and short of where the lead's
