@@ -136,7 +136,7 @@ def test_a_lead_moving_off_a_line_that_released_it_is_forecast_to_reach_the_limi
     assert r.launch(obs(x=rear - 12.0, v=8.0, gap=12.0, v_lead=3.0), hist, plateau, 0.1, 0.5) is None
 
 
-def test_closed_loop_behind_a_lead_through_stop_signs_uses_the_release_and_stays_safe():
+def test_closed_loop_behind_a_lead_through_stop_signs_uses_the_release_and_stays_safe(monkeypatch):
     """SUMO-free loop (tests/eco_loop.py): the lead stops at each stop sign ahead of the ego.
     The release forecasts are used on the way, and the trip stays safe and arrives."""
     from eco_loop import run_loop
@@ -160,12 +160,9 @@ def test_closed_loop_behind_a_lead_through_stop_signs_uses_the_release_and_stays
         used.append(f is not None and f.release_s is not None)
         return f
 
-    Forecaster.forecast = spy
-    try:
-        c = EcoController(predictor="cv", settings=fast, vehicle=vehicle, solve_period_s=1.0)
-        r = run_loop(sc, c, vehicle, lead=True, lead_start_m=120.0, call_period_s=0.1, t_end_s=300.0)
-    finally:
-        Forecaster.forecast = orig
+    monkeypatch.setattr(Forecaster, "forecast", spy)
+    c = EcoController(predictor="cv", settings=fast, vehicle=vehicle, solve_period_s=1.0)
+    r = run_loop(sc, c, vehicle, lead=True, lead_start_m=120.0, call_period_s=0.1, t_end_s=300.0)
     assert math.isfinite(r.travel_time_s), "the ego did not arrive"
     assert r.red_violations == 0 and r.stop_violations == 0
     gaps = np.asarray(r.gap)[np.asarray(r.ego_v) > 1.0]

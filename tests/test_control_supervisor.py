@@ -23,7 +23,7 @@ def _sup(segments=SEGMENTS, lead_m: float = 1.0) -> Supervisor:
 def _obs(x_m: float, v_mps: float, t_s: float = 10.0, limit_mps: float = 16.7):
     return SimpleNamespace(time_s=t_s, position_m=x_m, speed_mps=v_mps, lead=None, stop_cross_traffic=None,
                            stop_cross_imminent=False, stop_cross_reason=None, speed_limit_mps=limit_mps,
-                           signals=[])
+                           signals=[], yield_line_m=None, yield_reason=None)
 
 
 def test_limit_cap_is_the_segment_limit_inside_it_and_a_braking_profile_before_it():

@@ -122,6 +122,12 @@ class LeadRelease:
         release = onset + s.signal_startup_s + k * s.queue_headway_s
         return release if release > now_s else None  # released, yet standing: reason unknown
 
+    def can_stop(self, ego_speed_mps: float, room_m: float) -> bool:
+        """One control period of driving at ``ego_speed_mps`` and a stop at the comfort
+        deceleration fit in ``room_m`` [m]."""
+        v = max(float(ego_speed_mps), 0.0)
+        return v * self.period_s + v * v / (2.0 * self.decel) <= room_m
+
     def usable(self, now_s: float, release_s: float, room_m: float, ego_speed_mps: float) -> bool:
         """The release may shape the plan: the ego moves, at its present speed covers the
         ``room_m`` to the lead's stop position (less the standstill gap) ``arrival_slack_s``
@@ -132,7 +138,7 @@ class LeadRelease:
             return False
         if now_s + room_m / v < release_s + self.settings.arrival_slack_s:
             return False
-        return v * self.period_s + v * v / (2.0 * self.decel) <= room_m
+        return self.can_stop(v, room_m)
 
     def predict(self, obs, pred_mps: np.ndarray, dt_s: float, standing_mps: float
                 ) -> tuple[np.ndarray, float] | None:
@@ -184,8 +190,9 @@ class LeadRelease:
         ``launch_accel_mps2`` from its present speed up to the speed limit at its position
         (the predictor's start-up is the mean of the starts it learned from and is held
         beyond Tp: a lead plateauing at a walking pace, which made the plan crawl to the next
-        line behind it), long enough to reach the limit; used under the same conditions as a
-        release now (``usable``). None when it is not launching."""
+        line behind it), long enough to reach the limit; used only while the ego could stop
+        behind the lead's present position should it stop again (``can_stop``). None when it is
+        not launching."""
         if not self.settings.enabled or obs.lead is None or len(history) < 2:
             return None
         v_hist = np.asarray(history, float)[:, 0]
@@ -199,8 +206,7 @@ class LeadRelease:
         cap = float(self.speed_limit_at(rear))
         if v_now >= cap or not self._released_from(x_stand, obs.time_s, obs.signals):
             return None
-        v = max(float(obs.speed_mps), 0.0)
-        if v * self.period_s + v * v / (2.0 * self.decel) > obs.lead.gap_m - self.d0_m:
+        if not self.can_stop(obs.speed_mps, obs.lead.gap_m - self.d0_m):
             return None
         pred = np.asarray(pred_mps, float)
         n = max(len(pred), int(math.ceil((cap - v_now) / self.settings.launch_accel_mps2 / dt_s)) + 1)

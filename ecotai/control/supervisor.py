@@ -208,7 +208,7 @@ class Supervisor:
 
         limit, why_limit = self.limit_cap(obs.position_m, hold_s)
         cap(limit, SPEED_LIMIT, why_limit)
-        line = getattr(obs, "yield_line_m", None)
+        line = obs.yield_line_m
         if line is not None and obs.position_m < line:
             cap(self.braking_cap(0.0, line - obs.position_m - self.th.line_gap_m, hold_s), PERMISSIVE_YIELD,
                 obs.yield_reason or "permissive green: yield")

@@ -24,20 +24,16 @@ import math
 from dataclasses import dataclass
 
 from ecotai.sim import sumo as S
-from ecotai.sim.allway import crossing_length_m
+from ecotai.sim.allway import CrossCar, crossing_length_m
 from ecotai.sim.network import RouteMap
 from ecotai.sim.sensors import approach_vehicles, cross_approaches, junction_vehicles
 
 
 @dataclass(frozen=True)
-class Foe:
-    """A priority vehicle of another approach of the junction."""
+class Foe(CrossCar):
+    """A priority vehicle of another approach of the junction (a :class:`CrossCar`; ``stops`` is
+    not used here)."""
 
-    vehicle_id: str
-    to_line_m: float
-    """Its front's distance to its own stop line (0 inside the junction) [m]."""
-    speed_mps: float
-    in_junction: bool = False
     clear_m: float | None = None
     """How far past its line the ego has crossed this car's lane (``lane_clear_m``) [m]; None:
     the whole crossing."""
@@ -82,10 +78,10 @@ def foe_arrive_s(foe: Foe, p: YieldParams) -> float:
 
 
 def must_yield(to_line_m: float, speed_mps: float, crossing_m: float, length_m: float, foes,
-               p: YieldParams = YieldParams()) -> str | None:
+               p: YieldParams = YieldParams(), movement: str = "permissive green") -> str | None:
     """Why the ego must wait short of its line (the first foe that arrives before the ego has
     crossed that foe's lane — ``Foe.clear_m``, else the whole ``crossing_m`` — plus its length and
-    ``margin_s``), or None when it may go."""
+    ``margin_s``), or None when it may go; ``movement`` names the yielding movement in the reason."""
     for f in sorted(foes, key=lambda f: foe_arrive_s(f, p)):
         t = foe_arrive_s(f, p)
         if f.in_junction:
@@ -93,7 +89,7 @@ def must_yield(to_line_m: float, speed_mps: float, crossing_m: float, length_m: 
         cross = crossing_m if f.clear_m is None else min(f.clear_m, crossing_m)
         t_clear = ego_clear_s(to_line_m, speed_mps, cross, length_m, p.ego_accel_mps2)
         if t < t_clear + p.margin_s:
-            return (f"permissive green: {f.vehicle_id} has the right of way, {f.to_line_m:.0f} m out at "
+            return (f"{movement}: {f.vehicle_id} has the right of way, {f.to_line_m:.0f} m out at "
                     f"{f.speed_mps:.1f} m/s, there in {t:.1f} s (the ego clears in {t_clear:.1f} s)")
     return None
 
@@ -195,7 +191,6 @@ class PermissiveLinks:
             return None, None
         line = x_m + dist
         why = must_yield(dist, v_mps, crossing_length_m(self.rm.lane_offsets, line), self.length_m,
-                         self._foes(ls, junction, own, lane), self.p)
-        if why is not None and links[0][5] == "m":
-            why = why.replace("permissive green", "minor road")
+                         self._foes(ls, junction, own, lane), self.p,
+                         movement="minor road" if links[0][5] == "m" else "permissive green")
         return (line, why) if why is not None else (None, None)
