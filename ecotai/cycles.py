@@ -106,6 +106,13 @@ def soc_corrected_fuel_g(params, fuel_g: float, soc_start: float, soc_end: float
     The net electrical energy taken from the battery is valued at the fuel the
     engine would burn to put it back through the BSG: ``E / (eta_engine x eta_bsg x LHV)``.
     """
+    return fuel_g + soc_fuel_value_g(params, soc_start, soc_end, mean_engine_eff)
+
+
+def soc_fuel_value_g(params, soc_start: float, soc_end: float, mean_engine_eff: float = 0.30) -> float:
+    """The fuel the battery's net discharge from ``soc_start`` to ``soc_end`` is worth [g]
+    (negative for a net charge): the energy at the mean open-circuit voltage, put back by
+    the engine (``mean_engine_eff``) through the BSG (its nominal efficiency)."""
     bat = params.battery
     from ecotai.vehicle.battery import ocv_v
     from ecotai.vehicle.bsg import NOMINAL_EFFICIENCY
@@ -113,7 +120,7 @@ def soc_corrected_fuel_g(params, fuel_g: float, soc_start: float, soc_end: float
     soc_mid = 0.5 * (soc_start + soc_end)
     e_j = (soc_start - soc_end) * bat.capacity_c * float(ocv_v(bat, soc_mid))
     eta_chain = mean_engine_eff * NOMINAL_EFFICIENCY
-    return fuel_g + e_j / (eta_chain * params.engine.fuel_lhv_mjpkg * 1e6) * 1e3
+    return e_j / (eta_chain * params.engine.fuel_lhv_mjpkg * 1e6) * 1e3
 
 
 def fuel_l_per_100km(params, fuel_g: float, distance_m: float) -> float:

@@ -4,8 +4,9 @@ From route information alone — speed limits, stop signs (v = 0 at the stop
 line), grade — and the powertrain's quasi-static view, a backward DP over the
 whole route (Δd ≈ 10 m, ~700 stages over the 7 km route) gives the value
 function J_LT[k, v, SoC]: the optimal γ·fuel + (1−γ)·time from boundary k to
-the route's end, with the charge-sustaining terminal constraint SoC_end ≥
-SoC_start (+inf below). The road goes on past the end, so J at the end is the
+the route's end, charge-sustaining: an end below SoC_start pays
+``ProblemSettings.soc_deficit_price`` times the fuel the deficit is worth (+inf
+with a price of 0). The road goes on past the end, so J at the end is the
 cost-to-go over a short exit that must end near its speed limit
 (``exit_terminal_cost``): a plan cannot bank kinetic energy by coasting out of
 the route. J_LT is the terminal cost of every short-term
@@ -34,10 +35,19 @@ from ecotai.problem import (
 )
 
 
-def charge_sustaining_terminal(grids: Grids, soc_start: float, v_max_index_end: int) -> np.ndarray:
-    """terminal_cost[nv, ns]: 0 where SoC >= soc_start and v admissible, +inf otherwise."""
+def soc_terminal_row(grids: Grids, soc_start: float, deficit_price: float = 0.0) -> np.ndarray:
+    """[ns] the terminal cost of ending at each SoC node: 0 at or above ``soc_start``,
+    ``deficit_price`` [cost per unit SoC] times the deficit below it (+inf when the price is 0)."""
+    d = soc_start - grids.soc_grid
+    return np.where(d > 1e-9, d * deficit_price if deficit_price > 0 else np.inf, 0.0)
+
+
+def charge_sustaining_terminal(grids: Grids, soc_start: float, v_max_index_end: int,
+                               deficit_price: float = 0.0) -> np.ndarray:
+    """terminal_cost[nv, ns]: ``soc_terminal_row`` on every admissible speed, +inf above
+    ``v_max_index_end``."""
     nv = len(grids.v_grid)
-    term = np.where(grids.soc_grid[None, :] >= soc_start - 1e-9, 0.0, np.inf) * np.ones((nv, 1))
+    term = soc_terminal_row(grids, soc_start, deficit_price)[None, :] * np.ones((nv, 1))
     term[v_max_index_end + 1:] = np.inf
     return term
 
@@ -66,11 +76,12 @@ def _fastest_reachable(route_grid: RouteGrid, grids: Grids, tables: ProfileTable
 
 
 def exit_terminal_cost(route: RouteData, model: StageModel, settings: ProblemSettings,
-                       grids: Grids, soc_start: float, solve) -> np.ndarray | None:
+                       grids: Grids, soc_start: float, solve, deficit_price: float = 0.0) -> np.ndarray | None:
     """Terminal cost [nv, ns] at the route's end: the optimal γ·fuel + (1−γ)·time over the exit
     (``exit_route``) to its end within one velocity step of the exit's speed cap (or of the
-    fastest speed the grid reaches there from standstill, if lower) with SoC ≥ soc_start;
-    None (the plain charge-sustaining terminal) when ``settings.exit_length_m`` is 0.
+    fastest speed the grid reaches there from standstill, if lower), its end SoC priced as
+    ``soc_terminal_row``; None (the plain charge-sustaining terminal) when
+    ``settings.exit_length_m`` is 0.
 
     solve: callable(LongTermProblem) -> (J, policy), the same solver as the route's.
     """
@@ -80,22 +91,33 @@ def exit_terminal_cost(route: RouteData, model: StageModel, settings: ProblemSet
     tables = stage_tables(model, grids, settings, ex.profile_length_m, ex.profile_grade)
     vmax = ex.v_max_index(grids)
     top = min(int(vmax[-1]), _fastest_reachable(ex, grids, tables, vmax))
-    term = charge_sustaining_terminal(grids, soc_start, int(vmax[-1]))
+    term = charge_sustaining_terminal(grids, soc_start, int(vmax[-1]), deficit_price)
     term[: max(top - 1, 0)] = np.inf
-    problem = build_longterm_problem(ex, grids, tables, soc_start, terminal_cost=term)
+    problem = build_longterm_problem(ex, grids, tables, soc_start, terminal_cost=term,
+                                     deficit_price=deficit_price)
     J, _ = solve(problem)
     return np.asarray(J, float)[0]
 
 
 def build_longterm_problem(route_grid: RouteGrid, grids: Grids, tables: ProfileTables,
-                           soc_start: float, terminal_cost: np.ndarray | None = None) -> LongTermProblem:
-    """Assemble the long-term kernel problem from a route grid and its profile tables;
-    ``terminal_cost`` [nv, ns] replaces the charge-sustaining terminal's zeros (speeds above
-    the end's cap and SoC below the start stay +inf: the route itself is charge-sustaining)."""
+                           soc_start: float, terminal_cost: np.ndarray | None = None,
+                           deficit_price: float = 0.0) -> LongTermProblem:
+    """Assemble the long-term kernel problem from a route grid and its profile tables, the end
+    SoC priced as ``soc_terminal_row``. With ``terminal_cost`` [nv, ns] (the exit's): speeds
+    above the end's cap stay +inf, SoC at or above the start costs the exit from there, and
+    below the start (with a price) the exit driven from the start SoC plus the priced deficit:
+    a deficit is not put back on the exit that no trip is charged for (without a price: +inf
+    below the start; the route itself is charge-sustaining)."""
     vmax = route_grid.v_max_index(grids)
-    term = charge_sustaining_terminal(grids, soc_start, int(vmax[-1]))
+    term = charge_sustaining_terminal(grids, soc_start, int(vmax[-1]), deficit_price)
     if terminal_cost is not None:
-        term = np.where(np.isfinite(term), np.asarray(terminal_cost, float), np.inf)
+        tc = np.array(terminal_cost, float)
+        g = grids.soc_grid
+        below, at = g < soc_start - 1e-9, np.abs(g - soc_start) < 1e-9
+        if deficit_price > 0 and below.any() and at.any():
+            k0 = int(np.argmax(at))  # the start SoC's node (make_grids puts it on one)
+            tc[:, below] = tc[:, [k0]] + soc_terminal_row(grids, soc_start, deficit_price)[below]
+        term = np.where(np.isfinite(term), tc, np.inf)
     return LongTermProblem(
         v_grid=grids.v_grid, soc_grid=grids.soc_grid, offset_min=int(grids.offset_min),
         stage_cost=tables.stage_cost, stage_dsoc=tables.stage_dsoc,
@@ -173,11 +195,14 @@ class LongTermPlan:
 def plan_longterm(route: RouteData, model: StageModel, settings: ProblemSettings,
                   soc_start: float, soc_bounds: tuple[float, float],
                   bsg_limits_nm: tuple[float, float], backend: str = "cpu",
-                  solver=None) -> LongTermPlan:
+                  solver=None, soc_value_g: float = 0.0) -> LongTermPlan:
     """Build and solve the full-route (v, SoC) DP.
 
     model: the powertrain stage model (``problem.vehicle_stage_model``);
     soc_start: SoC at departure, also the charge-sustaining floor at the end;
+    soc_value_g: the fuel one unit of SoC is worth [g] (``ecotai.cycles.soc_fuel_value_g``):
+    an end below soc_start pays γ · ``settings.soc_deficit_price`` times it per unit of
+    deficit (0: the hard charge-sustaining terminal, +inf below the start);
     solver: optional callable(LongTermProblem) -> solution with ``J`` and
     ``policy`` replacing the Taichi kernels (tests pass the NumPy reference
     ``ecotai.kernels.reference.solve_longterm``).
@@ -195,8 +220,9 @@ def plan_longterm(route: RouteData, model: StageModel, settings: ProblemSettings
         return sol.J, sol.policy
 
     t0 = time.perf_counter()
-    term = exit_terminal_cost(route, model, settings, grids, soc_start, solve)
-    problem = build_longterm_problem(rg, grids, tables, soc_start, terminal_cost=term)
+    price = settings.gamma * settings.soc_deficit_price * soc_value_g
+    term = exit_terminal_cost(route, model, settings, grids, soc_start, solve, price)
+    problem = build_longterm_problem(rg, grids, tables, soc_start, terminal_cost=term, deficit_price=price)
     J, pol = solve(problem)
     solve_s = time.perf_counter() - t0
     return LongTermPlan(route=route, route_grid=rg, grids=grids, tables=tables, problem=problem,

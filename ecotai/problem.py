@@ -105,6 +105,16 @@ class ProblemSettings:
     wheels. The engine's best is 241 g/kWh (270 through a ~90 % gearbox, 0.075 g/kJ), but it
     rarely puts the energy back at its best point; at 0.075 the plans sail more, in shorter
     sails (README) [g/kJ]."""
+    soc_deficit_price: float = param(50.0, "-", low=0.0, high=1000.0)
+    """A plan that ends the route below the start SoC pays this many times the fuel the deficit
+    is worth (``ecotai.cycles.soc_fuel_value_g``, the SoC correction the results are scored
+    with), weighted by γ; 0 = the hard charge-sustaining terminal (+inf below the start). Why
+    priced: the plant's SoC lies between the grid's nodes and the sweep interpolates, so a car
+    a few joules below the start near the route's end read the node below it, which can no
+    longer climb a whole grid step in the stages left: no plan, and the emergency fallback
+    drove the last metres. Why so high: far above what recharging costs (about 1), the plans
+    recharge wherever they can, as under the hard terminal; a price near 1 lets them end just
+    below the start, which changes every plan's use of the battery (README) [-]."""
     exit_length_m: float = param(200.0, "m", low=0.0, high=5000.0)
     """The road goes on past the route's end: the long-term terminal cost is the cost-to-go over
     an exit this long (the last segment's limit and grade) that ends within one velocity step
@@ -565,3 +575,11 @@ def vehicle_bsg_limits_nm(params) -> tuple[float, float]:
 def vehicle_soc_bounds(params) -> tuple[float, float]:
     """Battery SoC window (min, max) [-]."""
     return float(params.battery.soc_min), float(params.battery.soc_max)
+
+
+def vehicle_soc_value_g(params, soc: float) -> float:
+    """The fuel one unit of SoC near ``soc`` is worth [g] (the SoC correction's valuation,
+    ``ecotai.cycles.soc_fuel_value_g``, over a 0.01 step below it)."""
+    from ecotai.cycles import soc_fuel_value_g
+
+    return soc_fuel_value_g(params, soc, soc - 0.01) / 0.01

@@ -107,6 +107,7 @@ def run_setting(s: ScaleSetting, scenario, vehicle, *, repeats: int = 3, precisi
         route_from_scenario,
         vehicle_bsg_limits_nm,
         vehicle_soc_bounds,
+        vehicle_soc_value_g,
         vehicle_stage_model,
         vehicle_standstill_model,
     )
@@ -144,7 +145,8 @@ def run_setting(s: ScaleSetting, scenario, vehicle, *, repeats: int = 3, precisi
 
     t0 = time.perf_counter()
     lt = plan_longterm(route_from_scenario(scenario), model, ps, soc0, vehicle_soc_bounds(vehicle),
-                       vehicle_bsg_limits_nm(vehicle), solver=lt_solver)
+                       vehicle_bsg_limits_nm(vehicle), solver=lt_solver,
+                       soc_value_g=vehicle_soc_value_g(vehicle, soc0))
     row["lt_build_s"] = round(time.perf_counter() - t0 - timing["lt_total"], 3)
     p = lt.problem
     n, (nv, ns_) = p.n_stages, p.shape

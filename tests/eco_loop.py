@@ -45,10 +45,11 @@ def _idm(v, v_des, gap, v_obst, s0=2.5):
 
 
 def run_loop(scenario, controller, vehicle, *, lead_start_m=30.0, lead=True, t_end_s=400.0,
-             t0_s=0.0, lead_speed_factor=1.0, call_period_s=None) -> LoopResult:
+             t0_s=0.0, lead_speed_factor=1.0, call_period_s=None, lead_stop_dwell_s=0.0) -> LoopResult:
     """Drive ``controller`` over ``scenario`` from position 0 (ego) / lead_start_m (lead).
 
-    The controller is called every ``call_period_s`` (default: the scenario's control period).
+    The controller is called every ``call_period_s`` (default: the scenario's control period);
+    the lead stands ``lead_stop_dwell_s`` at each stop sign (0: it leaves once it has stopped).
     """
     from ecotai.vehicle.ego import EgoVehicle
 
@@ -59,6 +60,7 @@ def run_loop(scenario, controller, vehicle, *, lead_start_m=30.0, lead=True, t_e
     per = int(round((call_period_s or scenario.control_period_s) / dt))
     xl, vl, al = lead_start_m, 0.0, 0.0
     lead_stopped_at: set = set()
+    lead_leaves_s: dict = {}
     ego_stopped_at: set = set()
     res = LoopResult()
     cmd = None
@@ -95,9 +97,11 @@ def run_loop(scenario, controller, vehicle, *, lead_start_m=30.0, lead=True, t_e
                 d = p - xl
                 if 0 < d < 100 and p not in lead_stopped_at:
                     if vl < 0.1 and d < 4.0:
-                        lead_stopped_at.add(p)
-                    else:
-                        obst.append((d + 1.5, 0.0))
+                        lead_leaves_s.setdefault(p, t + lead_stop_dwell_s)
+                        if t >= lead_leaves_s[p]:
+                            lead_stopped_at.add(p)
+                    if p not in lead_stopped_at:
+                        obst.append((d + 0.5, 0.0))  # the front stops ~0.5 m short of the line (s0 = 1 m)
             a_lead = _idm(vl, scenario.speed_limit_at(xl) * lead_speed_factor, None, 0.0)
             for d, vo in obst:
                 a_lead = min(a_lead, _idm(vl, scenario.speed_limit_at(xl) * lead_speed_factor, d, vo, s0=1.0))

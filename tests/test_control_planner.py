@@ -496,3 +496,26 @@ def test_when_the_true_green_ends_leave_no_plan_part_of_the_compensation_is_trie
     swept.clear()
     _, _, ro = mpc._solve_built(built)
     assert len(swept) == 2 and not ro.feasible[-1]  # without the retries: compensated, then exact
+
+
+def test_a_car_a_little_below_the_start_soc_near_the_route_end_still_has_a_plan():
+    """The plant's SoC lies between the grid's nodes: with the hard charge-sustaining terminal
+    a car a few joules below the start SoC two stages from the end read the infeasible node
+    below it (no plan); with the priced deficit (``ProblemSettings.soc_deficit_price``) it
+    drives out of the route at its speed."""
+    from ecotai.problem import vehicle_soc_value_g
+
+    veh = _VEH
+    model = vehicle_stage_model(veh)
+    route = RouteData(length_m=400.0, segments=((0.0, 400.0, 14.0, 0.0),))
+    out = {}
+    for value in (0.0, vehicle_soc_value_g(veh, 0.55)):
+        lt = plan_longterm(route, model, PS, 0.55, vehicle_soc_bounds(veh), vehicle_bsg_limits_nm(veh),
+                           solver=kref.solve_longterm, soc_value_g=value)
+        planner = Planner(lt, model, vehicle_standstill_model(veh), PS, MS, GAP)
+        out[value > 0] = planner.plan(50.0, 384.0, 13.0, 0.5497, [], None)
+    assert out[False].mode is PlanMode.INFEASIBLE
+    plan = _dp(out[True])
+    assert plan.position_m[-1] == pytest.approx(400.0)
+    assert np.all(plan.speed_mps >= 11.0)
+

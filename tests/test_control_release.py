@@ -137,7 +137,7 @@ def test_a_lead_moving_off_a_line_that_released_it_is_forecast_to_reach_the_limi
 
 
 def test_closed_loop_behind_a_lead_through_stop_signs_uses_the_release_and_stays_safe(monkeypatch):
-    """SUMO-free loop (tests/eco_loop.py): the lead stops at each stop sign ahead of the ego.
+    """SUMO-free loop (tests/eco_loop.py): the lead stands 2 s at each stop sign ahead of the ego.
     The release forecasts are used on the way, and the trip stays safe and arrives."""
     from eco_loop import run_loop
 
@@ -162,9 +162,10 @@ def test_closed_loop_behind_a_lead_through_stop_signs_uses_the_release_and_stays
 
     monkeypatch.setattr(Forecaster, "forecast", spy)
     c = EcoController(predictor="cv", settings=fast, vehicle=vehicle, solve_period_s=1.0)
-    r = run_loop(sc, c, vehicle, lead=True, lead_start_m=120.0, call_period_s=0.1, t_end_s=300.0)
+    r = run_loop(sc, c, vehicle, lead=True, lead_start_m=120.0, call_period_s=0.1, t_end_s=300.0,
+                 lead_stop_dwell_s=2.0)
     assert math.isfinite(r.travel_time_s), "the ego did not arrive"
     assert r.red_violations == 0 and r.stop_violations == 0
     gaps = np.asarray(r.gap)[np.asarray(r.ego_v) > 1.0]
     assert gaps.min() >= fast.gap.d0_m - 0.5
-    assert any(used)
+    assert sum(used) >= 3  # on several steps, not one lucky one

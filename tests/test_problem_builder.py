@@ -222,3 +222,38 @@ def test_fastest_reachable_is_the_kinematic_climb_from_standstill(vehicle, lengt
         assert grids.v_grid[got] == pytest.approx(7.0)  # 0 -> 5.0 -> 7.0 m/s in two 10 m stages
     if length_m == 200.0:
         assert got == vmax[-1]  # a long exit climbs to the cap
+
+
+def test_a_priced_soc_deficit_keeps_the_plan_charge_sustaining_and_the_end_finite(vehicle):
+    """``ProblemSettings.soc_deficit_price``: an end below the start SoC costs the exit from the
+    start SoC plus γ · price · value per unit of deficit instead of +inf; the plan from the start
+    SoC is the hard terminal's (no plan gains by ending below the start)."""
+    from ecotai.problem import vehicle_soc_value_g
+
+    model = vehicle_stage_model(vehicle)
+    args = (ROUTE, model, SMALL, 0.55, vehicle_soc_bounds(vehicle), vehicle_bsg_limits_nm(vehicle))
+    hard = plan_longterm(*args, solver=kref.solve_longterm)
+    value = vehicle_soc_value_g(vehicle, 0.55)
+    assert 50.0 < value < 500.0  # g per unit SoC: ~1.4 g per 0.01 of a 48 V, 8.5 Ah pack
+    soft = plan_longterm(*args, solver=kref.solve_longterm, soc_value_g=value)
+    price = SMALL.gamma * SMALL.soc_deficit_price * value
+    g = soft.grids.soc_grid
+    below = g < 0.55 - 1e-9
+    k0 = int(np.argmax(~below))
+    assert below.any() and np.isinf(hard.J[-1][:, below]).all()
+    end = soft.J[-1]
+    rows = np.isfinite(end[:, k0])
+    assert rows.any()
+    assert np.allclose(end[rows][:, below], end[rows][:, [k0]] + price * (0.55 - g[below]))
+    assert np.isinf(end[~rows]).all()
+    # a relaxation: never dearer, finite wherever the hard one is; from the start SoC the plan
+    # stays charge-sustaining, and it gains less than the price of one grid step of deficit
+    # (what it gains is the interpolation's overcharge: under the hard terminal any state a hair
+    # below the start reads the infeasible node below it)
+    fin = np.isfinite(hard.J)
+    assert np.isfinite(soft.J[fin]).all() and np.all(soft.J[fin] <= hard.J[fin] + 1e-9)
+    assert np.isfinite(soft.J).sum() > fin.sum()
+    ps = soft.greedy_profile()
+    assert ps["feasible"] and ps["soc"][-1] >= 0.55 - 1e-9
+    ds = g[1] - g[0]
+    assert hard.J[0][0, k0] - price * ds < soft.J[0][0, k0] <= hard.J[0][0, k0]

@@ -37,6 +37,7 @@ from ecotai.problem import (
     route_from_scenario,
     vehicle_bsg_limits_nm,
     vehicle_soc_bounds,
+    vehicle_soc_value_g,
     vehicle_stage_model,
     vehicle_standstill_model,
 )
@@ -263,7 +264,8 @@ class EcoController:
         lt = _LT_CACHE.get(key)
         if lt is None:
             lt = plan_longterm(self.route, model, st.problem, soc0, vehicle_soc_bounds(veh),
-                               vehicle_bsg_limits_nm(veh), backend=st.planner.backend, solver=self._lt_solver())
+                               vehicle_bsg_limits_nm(veh), backend=st.planner.backend, solver=self._lt_solver(),
+                               soc_value_g=vehicle_soc_value_g(veh, soc0))
             _LT_CACHE.clear()
             _LT_CACHE[key] = lt
         self.lt = lt
