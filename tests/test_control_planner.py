@@ -519,3 +519,21 @@ def test_a_car_a_little_below_the_start_soc_near_the_route_end_still_has_a_plan(
     assert plan.position_m[-1] == pytest.approx(400.0)
     assert np.all(plan.speed_mps >= 11.0)
 
+
+def test_a_step_without_a_plan_names_what_leaves_none(mpc):
+    """The ``no_plan`` event's reason: the lead's forecast, a signal's green windows or the
+    route itself, each found by solving again without the lead and without each signal."""
+    now = 100.0
+    red = SignalInfo(300.0, ((now + 30.0, now + 60.0),))
+    r = mpc.plan(now, 263.0, 14.0, 0.55, [red], None)
+    assert r.mode is PlanMode.INFEASIBLE
+    assert "signal 37 m ahead" in r.reason and "closed now, next green 30.0-60.0 s" in r.reason
+    # the same ego before the same red, with a second signal behind it that is not the cause
+    r = mpc.plan(now, 263.0, 14.0, 0.55, [red, SignalInfo(450.0, ((now, now + 100.0),))], None)
+    assert "signal 37 m ahead" in r.reason
+    standing = LeadForecast(position_m=130.0, speed_mps=0.0, pred_speed_mps=np.zeros(50))
+    r = mpc.plan(now, 100.0, 14.0, 0.55, [], standing)
+    assert r.mode is PlanMode.INFEASIBLE and "safe gap to the lead's forecast (lead 30 m ahead" in r.reason
+    # no signal and no lead: the stop sign at 590 m, 12 m ahead at 14 m/s
+    r = mpc.plan(now, 578.0, 14.0, 0.55, [], None)
+    assert r.mode is PlanMode.INFEASIBLE and "speed limits and stop lines of the route" in r.reason

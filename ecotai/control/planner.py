@@ -485,12 +485,39 @@ class Planner:
                 return self._kinematic_stop(now_s, x_m, v_mps, soc, signals, lead, served_stops,
                                             time.perf_counter() - t0)
             return PlanResult(PlanMode.INFEASIBLE, solve_ms=(t2 - t1) * 1e3, build_ms=(t1 - t0) * 1e3,
-                              reason="no feasible plan")
+                              reason=self._why_infeasible(now_s, x_m, v_mps, soc, signals, lead,
+                                                          served_stops, sailing))
         return PlanResult(PlanMode.DP, self._trajectory(built, ro, now_s, x_m, v_mps, soc),
                           solve_ms=(t2 - t1) * 1e3, build_ms=(t1 - t0) * 1e3, cost=float(ro.cost),
                           waits=int(round(float(np.sum(ro.wait_s)) / self.mpc.dt_grid_s)),
                           lead_time_s=built.lead_time_s, lead_position_m=built.lead_position_m,
                           cost_to_go=self._cost_to_go(sol, built))
+
+    def _why_infeasible(self, now_s: float, x_m: float, v_mps: float, soc: float,
+                        signals: list[SignalInfo], lead: LeadForecast | None,
+                        served_stops: tuple[int, ...], sailing: bool) -> str:
+        """What leaves no plan, for the ``no_plan`` event: the same problem solved again without
+        the lead's forecast, then without each signal in range (nearest first), names the first
+        whose removal gives a plan; else the route itself (limits, stop lines, the end). Costs up
+        to 1 + len(signals) more sweeps, only on a step that has no plan. Why: "no feasible
+        plan" did not say whether the lead, the signal timing or the route was the cause."""
+        def solvable(sigs: list[SignalInfo], ld: LeadForecast | None) -> bool:
+            b = self.build(now_s, x_m, v_mps, soc, sigs, ld, served_stops, floor=False, sailing=sailing)
+            return not isinstance(b, BuiltProblem) or bool(self._solve_built(b)[2].feasible[-1])
+
+        ego = f"ego {v_mps:.1f} m/s at {x_m:.0f} m"
+        if lead is not None and solvable(signals, None):
+            return (f"no plan keeps the safe gap to the lead's forecast (lead {lead.position_m - x_m:.0f} m "
+                    f"ahead at {lead.speed_mps:.1f} m/s; {ego})")
+        for n, sig in enumerate(signals):
+            if solvable(signals[:n] + signals[n + 1:], lead):
+                nxt = next(((a, b) for a, b in sig.green_windows if b > now_s), None)
+                when = "no green ahead" if nxt is None else \
+                    f"next green {max(nxt[0] - now_s, 0.0):.1f}-{nxt[1] - now_s:.1f} s from now"
+                return (f"no plan crosses the signal {sig.position_m - x_m:.0f} m ahead in a green window "
+                        f"within the comfort bounds ({'green' if sig.green_at(now_s) else 'closed'} now, "
+                        f"{when}; {ego})")
+        return f"no plan within the comfort bounds, speed limits and stop lines of the route ({ego}, SoC {soc:.4f})"
 
     def _solve_built(self, built: BuiltProblem):
         """Sweep and roll out ``built`` from its start: (built, solution, rollout). With
