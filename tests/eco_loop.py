@@ -76,7 +76,9 @@ def run_loop(scenario, controller, vehicle, *, lead_start_m=30.0, lead=True, t_e
             for s in scenario.signals:
                 if 0 < s.position_m - x <= scenario.v2i_range_m:
                     sig_obs.append(SignalObs(s.id, s.position_m, signal_state(s, t), time_to_switch(s, t),
-                                             tuple(green_windows(s, t, t + scenario.green_window_horizon_s))))
+                                             tuple(green_windows(s, t, t + scenario.green_window_horizon_s)),
+                                             tuple(green_windows(s, t, t + scenario.green_window_horizon_s,
+                                                                 include_yellow=True))))
             nxt = [p for p in stops if p > x - 0.5 and p not in ego_stopped_at]
             lo = None
             if lead and gap is not None and gap <= scenario.radar_range_m:

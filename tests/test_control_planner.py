@@ -537,3 +537,68 @@ def test_a_step_without_a_plan_names_what_leaves_none(mpc):
     # no signal and no lead: the stop sign at 590 m, 12 m ahead at 14 m/s
     r = mpc.plan(now, 578.0, 14.0, 0.55, [], None)
     assert r.mode is PlanMode.INFEASIBLE and "speed limits and stop lines of the route" in r.reason
+
+
+@pytest.fixture(scope="module")
+def long_route():
+    """A 900 m route at 14 m/s with signals at 500 and 700 m, the default planner settings."""
+    from ecotai.control.planner_settings import PlannerSettings
+
+    veh = _VEH
+    model = vehicle_stage_model(veh)
+    route = RouteData(length_m=900.0, segments=((0.0, 900.0, 14.0, 0.0),), signals_m=(500.0, 700.0))
+    lt = plan_longterm(route, model, PS, 0.55, vehicle_soc_bounds(veh), vehicle_bsg_limits_nm(veh),
+                       solver=kref.solve_longterm)
+    return Planner(lt, model, vehicle_standstill_model(veh), PS, PlannerSettings(backend="numpy", precision="f64"),
+                   GAP)
+
+
+def test_the_time_grid_holds_a_red_and_then_the_next_signals_following_green(long_route):
+    """A red at 500 m until +25 s, and the 700 m light's green at +14.5-35.5 s already missed
+    after it: the plan waits for that light's next green at +124.5 s, longer than either
+    light's closed phase (the time grid's old bound) plus the drive."""
+    now = 100.0
+    a = SignalInfo(500.0, ((now + 25.2, now + 83.2),))
+    b = SignalInfo(700.0, ((now + 14.5, now + 35.5), (now + 124.5, now + 145.5)))
+    built = long_route.build(now, 472.0, 5.0, 0.55, [a, b], None, ())
+    assert built.problem.t_grid[-1] >= 124.5 + 0.5
+    plan = _dp(long_route.plan(now, 472.0, 5.0, 0.55, [a, b], None))
+    t_a, _ = _crossing_time(plan, 500.0 - PS.stop_setback_m)
+    t_b, _ = _crossing_time(plan, 700.0 - PS.stop_setback_m)
+    assert now + 25.2 <= t_a <= now + 83.2 and now + 124.5 <= t_b <= now + 145.5
+
+
+def test_a_lead_forecast_that_leaves_no_plan_is_replaced_by_the_lead_standing_where_it_is(long_route):
+    """A lead 9 m short of a red line, forecast to stop and then creep on through the red at
+    0.3 m/s: following it takes longer than any time grid. The plan stops behind where the lead
+    is now instead (the worst case of any forecast), and says so."""
+    now = 100.0
+    red = SignalInfo(500.0, ((now + 14.7, now + 36.7), (now + 104.7, now + 126.7)))
+    pred = np.interp(np.arange(1, 101) * 0.1, np.arange(11), [2.38, 1.39, 0.51, 0, 0, 0, 0, 0.04, 0.25, 0.45, 0.63])
+    pred[60:] = np.linspace(0.04, 0.3, 40)
+    lead = LeadForecast(490.7, 2.38, pred)
+    built = long_route.build(now, 360.7, 11.9, 0.55, [red], lead, (), floor=False)
+    assert not long_route._solve_built(built)[2].feasible[-1]  # the forecast itself: no plan
+    r = long_route.plan(now, 360.7, 11.9, 0.55, [red], lead)
+    plan = _dp(r)
+    assert "planned to stop behind the lead where it is now" in r.reason
+    # it never plans to come closer than d0 to where the lead is now, and is slowing to it
+    assert plan.position_m.max() <= 490.7 - GAP.d0_m + 1e-6 and plan.speed_mps[-1] <= 3.0
+
+
+def test_in_the_dilemma_zone_the_plan_enters_on_the_yellow(mpc):
+    """A green that ends in 3.1 s, 43 m ahead of an ego at 14.8 m/s: it can neither be made nor
+    stopped for within the comfort bounds. With the yellow reported (``legal_windows``) the plan
+    crosses on it; without, there is no plan. An ego that can still stop does not use the yellow."""
+    now = 100.0
+    green = ((now - 20.0, now + 3.1), (now + 60.0, now + 90.0))
+    legal = ((now - 20.0, now + 7.1), (now + 60.0, now + 94.0))
+    line = 300.0 - PS.stop_setback_m
+    plan = _dp(mpc.plan(now, 257.0, 14.8, 0.55, [SignalInfo(300.0, green, legal)], None))
+    t, _ = _crossing_time(plan, line)
+    assert now + 3.1 - MS.green_end_margin_s < t <= now + 7.1 - MS.green_end_margin_s
+    assert mpc.plan(now, 257.0, 14.8, 0.55, [SignalInfo(300.0, green)], None).mode is PlanMode.INFEASIBLE
+    # 60 m out at 10 m/s the ego stops comfortably: the yellow is not entered
+    plan = _dp(mpc.plan(now, 240.0, 10.0, 0.55, [SignalInfo(300.0, green, legal)], None))
+    t, _ = _crossing_time(plan, line)
+    assert t >= now + 60.0

@@ -82,3 +82,17 @@ def test_junction_conflict_from_the_lane_shapes():
     assert geo.ego_clear_m == pytest.approx(1408.67 + 1.6 - 1399.87)  # far edge of the northbound lane
     assert geo.cross_entry_m == pytest.approx(4.0)  # both lines are 4 m from the ego's lane
     assert junction_conflict(_ls({}, shapes=shapes), "missing_0", ("j_sb_in_0",)) is None
+
+
+def test_v2i_reports_the_green_and_the_legal_green_plus_yellow_windows():
+    from ecotai.scenario import Scenario, Segment, Signal
+    from ecotai.sim.sensors import v2i
+
+    sig = Signal(id="s", position_m=200.0, cycle_s=60.0, green_s=20.0, yellow_s=4.0, offset_s=0.0)
+    sc = Scenario(name="one", length_m=400.0, segments=(Segment(0.0, 400.0, 13.4, 0.0),), signals=(sig,),
+                  departures_s=(0.0,))
+    (obs,) = v2i(sc, 10.0, 50.0)
+    assert obs.green_windows[0] == pytest.approx((10.0, 20.0))
+    assert obs.legal_windows[0] == pytest.approx((10.0, 24.0))
+    assert obs.legal_windows[1] == pytest.approx((60.0, 84.0))
+    assert v2i(sc, 10.0, 250.0) == ()  # past the line

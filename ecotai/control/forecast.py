@@ -33,6 +33,8 @@ class SignalInfo:
 
     position_m: float
     green_windows: tuple[tuple[float, float], ...]
+    legal_windows: tuple[tuple[float, float], ...] = ()
+    """Absolute intervals in which entering is legal (green or yellow; () when not known)."""
 
     def green_at(self, t_s: float, end_margin_s: float = 0.0) -> bool:
         """Whether absolute time ``t_s`` [s] lies in a green window less ``end_margin_s`` at its end."""

@@ -118,7 +118,8 @@ class PlanResult:
     """Cost-to-go slice J[boundary, velocity] at the start SoC and horizon time 0 (NaN where
     infeasible), for ``ecotai simulate --log-dp``."""
     reason: str | None = None
-    """Why the plan is INFEASIBLE or a KINEMATIC_STOP (for the supervisor's event)."""
+    """Why the plan is INFEASIBLE or a KINEMATIC_STOP (for the supervisor's event), or why a DP
+    plan was made against a bound instead of the lead's forecast (None otherwise)."""
 
     @property
     def drivable(self) -> bool:

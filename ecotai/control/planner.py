@@ -133,12 +133,21 @@ class Planner:
         a, v = self.settings.accel_max_mps2, max(v_mps, 0.0)
         return (math.sqrt(v * v + 2.0 * a * max(distance_m, 0.0)) - v) / a
 
-    def time_span_s(self, signals: list[SignalInfo], now_s: float, length_m: float,
+    def time_span_s(self, signals: list[SignalInfo], now_s: float, x_m: float, length_m: float,
                     v_limit_mps: float) -> float:
-        """Span of the time grid for this solve: the longest closed phase of the signals in range
-        (a gap between green windows, or the red until the first one) with the crossing margins,
-        plus the time to drive the horizon and ``time_slack_s``; within [``horizon_time_s``,
-        ``max_horizon_time_s``], a whole number of grid steps [s]."""
+        """Span of the time grid for this solve, the longer of two bounds, within
+        [``horizon_time_s``, ``max_horizon_time_s``] and a whole number of grid steps [s]:
+
+        - the longest closed phase of the signals in range (a gap between green windows, or the
+          red until the first one) with the crossing margins, plus the time to drive the horizon
+          (``length_m`` from ``x_m``) and ``time_slack_s``;
+        - a crossing schedule that meets the signals in turn: each leg driven at
+          ``v_limit_mps`` from standstill to standstill (``drive_time_s``), a signal crossed on
+          arrival inside a green (less the end margin) or else at its next green's start (plus
+          the start margin), then the rest of the horizon, plus ``time_slack_s``. Why: a red at
+          one signal and then the next signal's following green need more than either's closed
+          phase; the grid ended before that green and the plan, 28 m short of a red it could
+          have stopped at, had none."""
         ms = self.mpc
         closed = 0.0
         for sig in signals:
@@ -148,6 +157,20 @@ class Planner:
                 prev_end = b
         need = (closed + ms.green_start_margin_s + ms.green_end_margin_s
                 + self.drive_time_s(length_m, v_limit_mps) + ms.time_slack_s)
+        t, x = 0.0, x_m
+        for sig in sorted(signals, key=lambda q: q.position_m):
+            if not x_m <= sig.position_m <= x_m + length_m:
+                continue
+            arrive = t + self.drive_time_s(sig.position_m - x, v_limit_mps)
+            ends = [(a - now_s, b - now_s) for a, b in sorted(sig.green_windows)
+                    if b - now_s - ms.green_end_margin_s >= arrive]
+            if not ends:
+                break  # no green within the SPaT: the closed-phase bound stands
+            a, _ = ends[0]
+            t = arrive if a <= arrive else a + ms.green_start_margin_s
+            x = sig.position_m
+        else:
+            need = max(need, t + self.drive_time_s(x_m + length_m - x, v_limit_mps) + ms.time_slack_s)
         span = min(max(need, ms.horizon_time_s), ms.max_horizon_time_s)
         return math.ceil(span / ms.dt_grid_s - 1e-9) * ms.dt_grid_s
 
@@ -188,6 +211,7 @@ class Planner:
         rg = lt.route_grid
         pos = rg.boundary_position_m
         Ng = len(pos) - 1
+        signals = [self.committed(s, x_m, v_mps, now_s) for s in signals]
         k1 = int(np.searchsorted(pos, x_m + 1e-6, side="left"))
         if k1 > Ng:
             return PlanMode.END
@@ -212,7 +236,7 @@ class Planner:
         kN = min(k_first + ms.horizon_stages - (0 if starts_at_boundary else 1), Ng)
         kN_nominal = kN
         k_lo = max(k_first - 1, 0)
-        t_grid = self.t_grid(self.time_span_s(signals, now_s, pos[kN] - x_m,
+        t_grid = self.t_grid(self.time_span_s(signals, now_s, x_m, pos[kN] - x_m,
                                               float(np.min(rg.limit_cap_mps[k_lo:kN + 1]))))
         lead_kw: dict = {"has_lead": False}
         lt_abs = lp = None
@@ -373,6 +397,26 @@ class Planner:
         finite = np.isfinite(wen) & (wen >= 0)
         return np.where(finite, wen + loss[:, None], wen)
 
+    def committed(self, sig: SignalInfo, x_m: float, v_mps: float, now_s: float) -> SignalInfo:
+        """``sig`` with the windows in which the plan may cross it (absolute [s]): its green windows, but
+        while the ego cannot stop before its set-back line within the first stage's comfort
+        deceleration (``decel_max_mps2`` × ``first_stage_slack``) from its present speed, the
+        legal window it is in now (green and the yellow after it) replaces the current green.
+        Why: a green that closes 3 s ahead of an ego 41 m out at 14.8 m/s can neither be made
+        nor comfortably stopped for — the dilemma zone; entering on the yellow is legal and is
+        what a driver does, and without it the step had no plan and the emergency fallback
+        drove through on the yellow."""
+        d = sig.position_m - self.settings.stop_setback_m - x_m
+        v = max(v_mps, 0.0)
+        limit = self.settings.decel_max_mps2 * self.mpc.first_stage_slack
+        if not sig.legal_windows or v * v <= 2.0 * limit * max(d, 0.0):
+            return sig
+        now = [w for w in sig.legal_windows if w[0] <= now_s < w[1]]
+        if not now:
+            return sig
+        la, lb = now[0]
+        return dataclasses.replace(sig, green_windows=tuple([(la, lb)] + [w for w in sig.green_windows if w[0] >= lb]))
+
     def _windows(self, signals: list[SignalInfo], glob: np.ndarray, bpos: np.ndarray, N: int,
                  t0_abs: float) -> tuple[np.ndarray, np.ndarray]:
         """Green windows [N+1, W] in horizon time at each signal's set-back boundary (±inf
@@ -466,6 +510,7 @@ class Planner:
              served_stops: tuple[int, ...] = (), sailing: bool = False) -> PlanResult:
         """Build, solve and roll out (``sailing``: the ego sails now, see ``build``)."""
         t0 = time.perf_counter()
+        signals = [self.committed(s, x_m, v_mps, now_s) for s in signals]
         built = self.build(now_s, x_m, v_mps, soc, signals, lead, served_stops, sailing=sailing)
         if built is PlanMode.END:
             return PlanResult(PlanMode.END)
@@ -480,6 +525,18 @@ class Planner:
                                sailing=sailing)
             built, sol, ro = self._solve_built(built)
         t2 = time.perf_counter()
+        reason = None
+        if not ro.feasible[-1] and lead is not None and not self._stands_behind(x_m, v_mps, lead):
+            # the forecast left no plan: plan against the lead standing where it is now
+            bound = self._lead_standing_now(lead)
+            b = self.build(now_s, x_m, v_mps, soc, signals, bound, served_stops, floor=False, sailing=sailing)
+            if isinstance(b, BuiltProblem):
+                b, s2, r2 = self._solve_built(b)
+                if r2.feasible[-1]:
+                    built, sol, ro, lead = b, s2, r2, bound
+                    reason = ("the lead's forecast left no plan: planned to stop behind the lead where it "
+                              "is now")
+            t2 = time.perf_counter()
         if not ro.feasible[-1]:
             if self._stands_behind(x_m, v_mps, lead):
                 return self._kinematic_stop(now_s, x_m, v_mps, soc, signals, lead, served_stops,
@@ -491,7 +548,18 @@ class Planner:
                           solve_ms=(t2 - t1) * 1e3, build_ms=(t1 - t0) * 1e3, cost=float(ro.cost),
                           waits=int(round(float(np.sum(ro.wait_s)) / self.mpc.dt_grid_s)),
                           lead_time_s=built.lead_time_s, lead_position_m=built.lead_position_m,
-                          cost_to_go=self._cost_to_go(sol, built))
+                          cost_to_go=self._cost_to_go(sol, built), reason=reason)
+
+    @staticmethod
+    def _lead_standing_now(lead: LeadForecast) -> LeadForecast:
+        """The lead standing at its present position from now on: the worst case of any
+        forecast (a car does not back up), the bound the planner falls back to when the forecast
+        leaves no plan. Why: a forecast of a lead creeping on at 0.6 m/s through a red line, held
+        beyond its horizon, left the ego 130 m behind it no time grid to follow it in, and the
+        emergency fallback drove a stop any plan could have made within the comfort bounds."""
+        n = max(len(np.asarray(lead.pred_speed_mps)), 1)
+        return LeadForecast(position_m=lead.position_m, speed_mps=0.0, pred_speed_mps=np.zeros(n),
+                            pred_dt_s=lead.pred_dt_s)
 
     def _why_infeasible(self, now_s: float, x_m: float, v_mps: float, soc: float,
                         signals: list[SignalInfo], lead: LeadForecast | None,

@@ -62,6 +62,9 @@ class SignalObs:
     """Time until the state changes [s]."""
     green_windows: tuple[tuple[float, float], ...]
     """Green intervals (start_s, end_s) in absolute time, from now to now + green_window_horizon_s."""
+    legal_windows: tuple[tuple[float, float], ...] = ()
+    """Intervals in which entering the junction is legal — green or yellow — over the same span
+    (() when the SPaT does not report the yellow)."""
 
 
 @dataclass(frozen=True)

@@ -324,7 +324,8 @@ class EcoController:
     def _plan(self, obs) -> float:
         """Re-plan from this observation; returns the solve's wall time [ms]."""
         fc = self.forecaster.forecast(obs)
-        sigs = [SignalInfo(s.position_m, tuple(tuple(w) for w in s.green_windows))
+        sigs = [SignalInfo(s.position_m, tuple(tuple(w) for w in s.green_windows),
+                           tuple(tuple(w) for w in s.legal_windows))
                 for s in obs.signals if s.position_m > obs.position_m]
         t0 = time.perf_counter()
         self.result = self.planner.plan(obs.time_s, obs.position_m, obs.speed_mps, obs.soc, sigs, fc,

@@ -89,6 +89,8 @@ def v2i(scen: Scenario, t_s: float, ego_front_m: float, stop_lines: dict[str, fl
                 id=sig.id, position_m=pos, state=spat.signal_state(sig, t_s),
                 time_to_switch_s=spat.time_to_switch(sig, t_s),
                 green_windows=tuple(spat.green_windows(sig, t_s, t_s + scen.green_window_horizon_s)),
+                legal_windows=tuple(spat.green_windows(sig, t_s, t_s + scen.green_window_horizon_s,
+                                                       include_yellow=True)),
             ))
     return tuple(out)
 
