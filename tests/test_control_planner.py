@@ -253,7 +253,7 @@ def test_the_time_grid_holds_a_long_red(mpc):
     sig = SignalInfo(300.0, ((now + 40.0, now + 65.0), (now + 190.0, now + 215.0)))
     built = mpc.build(now, x0, 10.0, 0.55, [sig], None, ())
     length = built.problem.boundary_position_m[-1] - x0
-    need = 125.0 + MS.green_start_margin_s + MS.green_end_margin_s + mpc.drive_time_s(length, 14.0) + MS.time_slack_s
+    need = 125.0 + MS.green_start_margin_s + MS.green_end_margin_s + mpc.windows.drive_time_s(length, 14.0) + MS.time_slack_s
     assert built.problem.t_grid[-1] == pytest.approx(min(np.ceil(need), MS.max_horizon_time_s))
     assert built.problem.t_grid[-1] > 150.0
     plan = _dp(mpc.plan(now, x0, 10.0, 0.55, [sig], None))

@@ -30,6 +30,7 @@ from ecotai.control.safety import GapParams
 from ecotai.control.standing import StandingRules, boundary_of
 from ecotai.control.stops import crept_to_closed_line, stop_point_m
 from ecotai.control.thresholds import Thresholds
+from ecotai.control.windows import SignalWindows
 from ecotai.kernels.problems import ShortTermProblem
 from ecotai.kernels.rollout import rollout
 from ecotai.longterm import LongTermPlan
@@ -92,6 +93,8 @@ class Planner:
         self.mpc = planner
         self.gap = gap
         self.th = thresholds or Thresholds()
+        #: the signals as the short-term problem sees them (windows, time grid)
+        self.windows = SignalWindows(plan.route_grid, plan.grids.dv, settings, planner)
         self._t_grids: dict[int, np.ndarray] = {}
         fuel_w, dsoc_w = standstill(planner.dt_grid_s)
         self.wait_cost = float(stage_cost(settings, fuel_w, planner.dt_grid_s))
@@ -117,12 +120,6 @@ class Planner:
         self._wait_blocked = float(stage_cost(settings, fuel_w, planner.dt_grid_s, time_weight=wb))
 
     # ----------------------------------------------------------------- building
-    def drive_time_s(self, length_m: float, v_limit_mps: float) -> float:
-        """Time to drive ``length_m`` at ``v_limit_mps`` from standstill to standstill at the
-        comfort bounds (an upper bound for a horizon's plan without waits) [s]."""
-        ps, v = self.settings, max(v_limit_mps, self.lt.grids.dv)
-        return length_m / v + v / (2 * ps.accel_max_mps2) + v / (2 * ps.decel_max_mps2)
-
     def snap_time_s(self, distance_m: float, v_mps: float) -> float:
         """Time at which a first stage too short to plan (``min_first_stage_m``) is taken to
         reach the boundary ahead: the earliest arrival from ``v_mps`` at the comfort
@@ -132,47 +129,6 @@ class Planner:
         there, and the lead constraint only tightens)."""
         a, v = self.settings.accel_max_mps2, max(v_mps, 0.0)
         return (math.sqrt(v * v + 2.0 * a * max(distance_m, 0.0)) - v) / a
-
-    def time_span_s(self, signals: list[SignalInfo], now_s: float, x_m: float, length_m: float,
-                    v_limit_mps: float) -> float:
-        """Span of the time grid for this solve, the longer of two bounds, within
-        [``horizon_time_s``, ``max_horizon_time_s``] and a whole number of grid steps [s]:
-
-        - the longest closed phase of the signals in range (a gap between green windows, or the
-          red until the first one) with the crossing margins, plus the time to drive the horizon
-          (``length_m`` from ``x_m``) and ``time_slack_s``;
-        - a crossing schedule that meets the signals in turn: each leg driven at
-          ``v_limit_mps`` from standstill to standstill (``drive_time_s``), a signal crossed on
-          arrival inside a green (less the end margin) or else at its next green's start (plus
-          the start margin), then the rest of the horizon, plus ``time_slack_s``. Why: a red at
-          one signal and then the next signal's following green need more than either's closed
-          phase; the grid ended before that green and the plan, 28 m short of a red it could
-          have stopped at, had none."""
-        ms = self.mpc
-        closed = 0.0
-        for sig in signals:
-            prev_end = now_s
-            for a, b in sorted(sig.green_windows):
-                closed = max(closed, a - max(prev_end, now_s))
-                prev_end = b
-        need = (closed + ms.green_start_margin_s + ms.green_end_margin_s
-                + self.drive_time_s(length_m, v_limit_mps) + ms.time_slack_s)
-        t, x = 0.0, x_m
-        for sig in sorted(signals, key=lambda q: q.position_m):
-            if not x_m <= sig.position_m <= x_m + length_m:
-                continue
-            arrive = t + self.drive_time_s(sig.position_m - x, v_limit_mps)
-            ends = [(a - now_s, b - now_s) for a, b in sorted(sig.green_windows)
-                    if b - now_s - ms.green_end_margin_s >= arrive]
-            if not ends:
-                break  # no green within the SPaT: the closed-phase bound stands
-            a, _ = ends[0]
-            t = arrive if a <= arrive else a + ms.green_start_margin_s
-            x = sig.position_m
-        else:
-            need = max(need, t + self.drive_time_s(x_m + length_m - x, v_limit_mps) + ms.time_slack_s)
-        span = min(max(need, ms.horizon_time_s), ms.max_horizon_time_s)
-        return math.ceil(span / ms.dt_grid_s - 1e-9) * ms.dt_grid_s
 
     def t_grid(self, span_s: float) -> np.ndarray:
         """The time grid 0, dt, ..., span_s [s] (cached per span)."""
@@ -211,7 +167,7 @@ class Planner:
         rg = lt.route_grid
         pos = rg.boundary_position_m
         Ng = len(pos) - 1
-        signals = [self.committed(s, x_m, v_mps, now_s) for s in signals]
+        signals = [self.windows.committed(s, x_m, v_mps, now_s) for s in signals]
         k1 = int(np.searchsorted(pos, x_m + 1e-6, side="left"))
         if k1 > Ng:
             return PlanMode.END
@@ -236,7 +192,7 @@ class Planner:
         kN = min(k_first + ms.horizon_stages - (0 if starts_at_boundary else 1), Ng)
         kN_nominal = kN
         k_lo = max(k_first - 1, 0)
-        t_grid = self.t_grid(self.time_span_s(signals, now_s, x_m, pos[kN] - x_m,
+        t_grid = self.t_grid(self.windows.time_span_s(signals, now_s, x_m, pos[kN] - x_m,
                                               float(np.min(rg.limit_cap_mps[k_lo:kN + 1]))))
         lead_kw: dict = {"has_lead": False}
         lt_abs = lp = None
@@ -298,11 +254,11 @@ class Planner:
         vmax = np.array([vmax_all[k] if k >= 0 else nv - 1 for k in glob], dtype=np.int32)
         vmax[0] = max(vmax[0], i0)
         t0_abs = now_s + t_off
-        wst, wen = self._windows(signals, glob, bpos, N, t0_abs)
+        wst, wen = self.windows.horizon(signals, glob, bpos, N, t0_abs)
         wen_exact = None
         if ms.compensate_time_rounding and np.isfinite(wen).any():
             wen_exact = wen
-            wen = self._rounding_compensated(wen, bpos, max(v_mps, 1.0))
+            wen = self.windows.rounding_compensated(wen, bpos, max(v_mps, 1.0))
         soc0 = float(np.clip(soc, g.soc_grid[0], g.soc_grid[-1]))
         # waiting: nowhere free, and not at the start when the ego stands where nothing explains it
         wait = np.full(N + 1, (self._wait_blocked if blocked else self.wait_cost) + self._wait_price(int(glob[-1]), soc0))
@@ -388,70 +344,6 @@ class Planner:
             out[:, su] += gam * self.sail_restart_g * (1.0 - share)
         return out
 
-    def _rounding_compensated(self, wen: np.ndarray, bpos: np.ndarray, v_ref_mps: float) -> np.ndarray:
-        """Green ends [N+1, W] moved later by the time rounding the sweep applies at every stage
-        before them along a drive at ``v_ref_mps``: Σ (ceil(dt/Δt)·Δt − dt) [s]."""
-        dtg = self.mpc.dt_grid_s
-        dt = np.diff(bpos) / v_ref_mps
-        loss = np.concatenate([[0.0], np.cumsum(np.ceil(dt / dtg - 1e-9) * dtg - dt)])
-        finite = np.isfinite(wen) & (wen >= 0)
-        return np.where(finite, wen + loss[:, None], wen)
-
-    def committed(self, sig: SignalInfo, x_m: float, v_mps: float, now_s: float) -> SignalInfo:
-        """``sig`` with the windows in which the plan may cross it (absolute [s]): its green windows, but
-        while the ego cannot stop before its set-back line within the first stage's comfort
-        deceleration (``decel_max_mps2`` × ``first_stage_slack``) from its present speed, the
-        legal window it is in now (green and the yellow after it) replaces the current green.
-        Why: a green that closes 3 s ahead of an ego 41 m out at 14.8 m/s can neither be made
-        nor comfortably stopped for — the dilemma zone; entering on the yellow is legal and is
-        what a driver does, and without it the step had no plan and the emergency fallback
-        drove through on the yellow."""
-        d = sig.position_m - self.settings.stop_setback_m - x_m
-        v = max(v_mps, 0.0)
-        limit = self.settings.decel_max_mps2 * self.mpc.first_stage_slack
-        if not sig.legal_windows or v * v <= 2.0 * limit * max(d, 0.0):
-            return sig
-        now = [w for w in sig.legal_windows if w[0] <= now_s < w[1]]
-        if not now:
-            return sig
-        la, lb = now[0]
-        return dataclasses.replace(sig, green_windows=tuple([(la, lb)] + [w for w in sig.green_windows if w[0] >= lb]))
-
-    def _windows(self, signals: list[SignalInfo], glob: np.ndarray, bpos: np.ndarray, N: int,
-                 t0_abs: float) -> tuple[np.ndarray, np.ndarray]:
-        """Green windows [N+1, W] in horizon time at each signal's set-back boundary (±inf
-        elsewhere), less the crossing margins."""
-        ms, rg = self.mpc, self.lt.route_grid
-        wins: dict[int, list[tuple[float, float]]] = {}
-        for sig in signals:
-            kb = boundary_of(rg, sig.position_m - self.settings.stop_setback_m)
-            if kb is None:
-                continue
-            loc = np.nonzero(glob == kb)[0]
-            if len(loc) == 0 and rg.boundary_position_m[kb] <= bpos[0] < sig.position_m:
-                loc = np.array([0])  # crept past the set-back boundary: the line is still ahead
-            if len(loc) == 0 or loc[0] >= N:
-                continue
-            ws = []
-            for a, b in sig.green_windows:
-                a_rel = a - t0_abs + ms.green_start_margin_s
-                b_rel = b - t0_abs - ms.green_end_margin_s
-                if a - t0_abs <= 0:
-                    a_rel = -math.inf  # green now: no start margin needed
-                if b_rel >= max(a_rel, 0.0) and b_rel >= 0:
-                    ws.append((a_rel, b_rel))
-            wins[int(loc[0])] = ws
-        W = max([1] + [max(1, len(w)) for w in wins.values()])
-        wst = np.full((N + 1, W), -1.0)
-        wen = np.full((N + 1, W), -1.0)
-        for k in range(N + 1):
-            if k in wins:
-                for n, (a, b) in enumerate(wins[k]):
-                    wst[k, n], wen[k, n] = a, b
-            else:
-                wst[k, 0], wen[k, 0] = -math.inf, math.inf
-        return wst, wen
-
     # ----------------------------------------------------------------- solving
     def solve(self, prob: ShortTermProblem, start: tuple[float, float, float] | None = None):
         """Backward sweep with the configured backend (the one call site of the kernels'
@@ -510,7 +402,7 @@ class Planner:
              served_stops: tuple[int, ...] = (), sailing: bool = False) -> PlanResult:
         """Build, solve and roll out (``sailing``: the ego sails now, see ``build``)."""
         t0 = time.perf_counter()
-        signals = [self.committed(s, x_m, v_mps, now_s) for s in signals]
+        signals = [self.windows.committed(s, x_m, v_mps, now_s) for s in signals]
         built = self.build(now_s, x_m, v_mps, soc, signals, lead, served_stops, sailing=sailing)
         if built is PlanMode.END:
             return PlanResult(PlanMode.END)

@@ -32,8 +32,9 @@ class PlannerSettings:
     """Time-grid step, also the waiting step at v = 0 [s]."""
     horizon_time_s: float = param(100.0, "s", low=5.0, high=600.0)
     """Least span of the time grid; arrival later is infeasible [s]. Each solve sizes the grid
-    from the SPaT in range (see ``Planner.time_span_s``): the longest closed phase plus the time
-    to drive the horizon plus ``time_slack_s``, at least this, at most ``max_horizon_time_s``."""
+    from the SPaT in range (see ``SignalWindows.time_span_s``): the longest closed phase, or the
+    lights met in turn, plus the time to drive the horizon plus ``time_slack_s``, at least this,
+    at most ``max_horizon_time_s``."""
     max_horizon_time_s: float = param(240.0, "s", low=5.0, high=1200.0)
     """Longest span of the time grid [s]: the solve time grows in proportion to it; 240 s holds a
     180 s cycle's longest closed phase (with a 25 s green: 157 s with the margins) plus the time

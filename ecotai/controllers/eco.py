@@ -136,7 +136,7 @@ def check_scenario(scenario, settings: EcoSettings) -> None:
             what = f"green_s = {s.green_s:g} s" if s.green_s is not None else "its longest green phase"
             raise EcotaiError(f"{src}: signals[{n}] {what}: the green window can never "
                               f"be met with the crossing margins (allowed: > {margins:g} s)")
-        # the planner's grid holds the closed phase + the horizon's drive time + slack (Planner.time_span_s)
+        # the planner's grid holds the closed phase + the horizon's drive time + slack (SignalWindows.time_span_s)
         v = route.speed_limit_at(s.position_m)
         drive = horizon_m / v + v / (2 * ps.accel_max_mps2) + v / (2 * ps.decel_max_mps2)
         allowed = ms.max_horizon_time_s - ms.time_slack_s - drive - margins
