@@ -226,8 +226,8 @@ def test_fastest_reachable_is_the_kinematic_climb_from_standstill(vehicle, lengt
 
 def test_a_priced_soc_deficit_keeps_the_plan_charge_sustaining_and_the_end_finite(vehicle):
     """``ProblemSettings.soc_deficit_price``: an end below the start SoC costs the exit from the
-    start SoC plus γ · price · value per unit of deficit instead of +inf; the plan from the start
-    SoC is the hard terminal's (no plan gains by ending below the start)."""
+    start SoC plus γ · price · value per unit of deficit instead of +inf; the cost-to-go is a
+    relaxation of the hard terminal's, and the plan from the start SoC stays charge-sustaining."""
     from ecotai.problem import vehicle_soc_value_g
 
     model = vehicle_stage_model(vehicle)

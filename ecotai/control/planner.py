@@ -160,14 +160,14 @@ class Planner:
         reached, ``PlanMode.KINEMATIC_STOP`` when a stopped (predicted) lead leaves no stage to
         drive, the ego has crept past a closed signal's set-back boundary, or it rolls within
         ``min_first_stage_m`` of a closed signal's set-back boundary that the snap would make
-        the plan's start. ``floor``: apply
+        the plan's start. ``signals``: the windows the plan may cross in, as given (``plan``
+        commits them first, ``SignalWindows.committed``). ``floor``: apply
         ``PlannerSettings.free_min_speed_mps`` on the free boundaries. ``sailing``: the ego sails
         now (``_sail_transition``)."""
         lt, g, ms = self.lt, self.lt.grids, self.mpc
         rg = lt.route_grid
         pos = rg.boundary_position_m
         Ng = len(pos) - 1
-        signals = [self.windows.committed(s, x_m, v_mps, now_s) for s in signals]
         k1 = int(np.searchsorted(pos, x_m + 1e-6, side="left"))
         if k1 > Ng:
             return PlanMode.END
@@ -418,21 +418,21 @@ class Planner:
             built, sol, ro = self._solve_built(built)
         t2 = time.perf_counter()
         reason = None
-        if not ro.feasible[-1] and lead is not None and not self._stands_behind(x_m, v_mps, lead):
+        if not ro.feasible[-1] and self._stands_behind(x_m, v_mps, lead):
+            return self._kinematic_stop(now_s, x_m, v_mps, soc, signals, lead, served_stops,
+                                        time.perf_counter() - t0)
+        if not ro.feasible[-1] and lead is not None:
             # the forecast left no plan: plan against the lead standing where it is now
-            bound = self._lead_standing_now(lead)
-            b = self.build(now_s, x_m, v_mps, soc, signals, bound, served_stops, floor=False, sailing=sailing)
+            b = self.build(now_s, x_m, v_mps, soc, signals, self._lead_standing_now(lead), served_stops,
+                           floor=False, sailing=sailing)
             if isinstance(b, BuiltProblem):
                 b, s2, r2 = self._solve_built(b)
                 if r2.feasible[-1]:
-                    built, sol, ro, lead = b, s2, r2, bound
+                    built, sol, ro = b, s2, r2
                     reason = ("the lead's forecast left no plan: planned to stop behind the lead where it "
                               "is now")
             t2 = time.perf_counter()
         if not ro.feasible[-1]:
-            if self._stands_behind(x_m, v_mps, lead):
-                return self._kinematic_stop(now_s, x_m, v_mps, soc, signals, lead, served_stops,
-                                            time.perf_counter() - t0)
             return PlanResult(PlanMode.INFEASIBLE, solve_ms=(t2 - t1) * 1e3, build_ms=(t1 - t0) * 1e3,
                               reason=self._why_infeasible(now_s, x_m, v_mps, soc, signals, lead,
                                                           served_stops, sailing))

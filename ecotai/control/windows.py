@@ -22,6 +22,12 @@ from ecotai.control.standing import boundary_of
 from ecotai.problem import ProblemSettings, RouteGrid
 
 
+def drive_time_s(length_m: float, v_mps: float, accel_mps2: float, decel_mps2: float) -> float:
+    """Time to drive ``length_m`` at ``v_mps`` from standstill to standstill, accelerating and
+    braking at the given rates (an upper bound for a plan without waits) [s]."""
+    return length_m / v_mps + v_mps / (2 * accel_mps2) + v_mps / (2 * decel_mps2)
+
+
 class SignalWindows:
     """Green windows and the time grid of the short-term problems on one route grid
     (``dv_mps``: the velocity grid's step, the least speed a drive time is taken at)."""
@@ -33,10 +39,9 @@ class SignalWindows:
         self.mpc = planner
 
     def drive_time_s(self, length_m: float, v_limit_mps: float) -> float:
-        """Time to drive ``length_m`` at ``v_limit_mps`` from standstill to standstill at the
-        comfort bounds (an upper bound for a horizon's plan without waits) [s]."""
-        ps, v = self.settings, max(v_limit_mps, self.dv)
-        return length_m / v + v / (2 * ps.accel_max_mps2) + v / (2 * ps.decel_max_mps2)
+        """``drive_time_s`` at the comfort bounds, at least at the velocity grid's step [s]."""
+        ps = self.settings
+        return drive_time_s(length_m, max(v_limit_mps, self.dv), ps.accel_max_mps2, ps.decel_max_mps2)
 
     def time_span_s(self, signals: list[SignalInfo], now_s: float, x_m: float, length_m: float,
                     v_limit_mps: float) -> float:

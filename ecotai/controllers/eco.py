@@ -29,6 +29,7 @@ from ecotai.control.safety import GapParams, SafetyParams
 from ecotai.control.supervisor import NO_PLAN, SAFE_GAP, Supervisor, SupervisorSettings
 from ecotai.control.thresholds import Thresholds
 from ecotai.control.tracker import Tracker, TrackerSettings
+from ecotai.control.windows import drive_time_s
 from ecotai.errors import ConfigError, EcotaiError
 from ecotai.longterm import LongTermPlan, plan_longterm
 from ecotai.problem import (
@@ -138,7 +139,7 @@ def check_scenario(scenario, settings: EcoSettings) -> None:
                               f"be met with the crossing margins (allowed: > {margins:g} s)")
         # the planner's grid holds the closed phase + the horizon's drive time + slack (SignalWindows.time_span_s)
         v = route.speed_limit_at(s.position_m)
-        drive = horizon_m / v + v / (2 * ps.accel_max_mps2) + v / (2 * ps.decel_max_mps2)
+        drive = drive_time_s(horizon_m, v, ps.accel_max_mps2, ps.decel_max_mps2)
         allowed = ms.max_horizon_time_s - ms.time_slack_s - drive - margins
         ends = [t0] + [b for _, b in wins]
         starts = [a for a, _ in wins] + [t1]
