@@ -6,7 +6,8 @@ whole route (Δd ≈ 10 m, ~700 stages over the 7 km route) gives the value
 function J_LT[k, v, SoC]: the optimal γ·fuel + (1−γ)·time from boundary k to
 the route's end, charge-sustaining: an end below SoC_start pays
 ``ProblemSettings.soc_deficit_price`` times the fuel the deficit is worth (+inf
-with a price of 0). The road goes on past the end, so J at the end is the
+with a price of 0), an end above it is credited ``ProblemSettings.soc_surplus_credit``
+times the fuel the surplus is worth. The road goes on past the end, so J at the end is the
 cost-to-go over a short exit that must end near its speed limit
 (``exit_terminal_cost``): a plan cannot bank kinetic energy by coasting out of
 the route. J_LT is the terminal cost of every short-term
@@ -35,19 +36,22 @@ from ecotai.problem import (
 )
 
 
-def soc_terminal_row(grids: Grids, soc_start: float, deficit_price: float = 0.0) -> np.ndarray:
-    """[ns] the terminal cost of ending at each SoC node: 0 at or above ``soc_start``,
-    ``deficit_price`` [cost per unit SoC] times the deficit below it (+inf when the price is 0)."""
+def soc_terminal_row(grids: Grids, soc_start: float, deficit_price: float = 0.0,
+                     surplus_credit: float = 0.0) -> np.ndarray:
+    """[ns] the terminal cost of ending at each SoC node: ``deficit_price`` [cost per unit SoC]
+    times the deficit below ``soc_start`` (+inf when the price is 0), less ``surplus_credit``
+    [cost per unit SoC] times the surplus above it (0 at the start)."""
     d = soc_start - grids.soc_grid
-    return np.where(d > 1e-9, d * deficit_price if deficit_price > 0 else np.inf, 0.0)
+    return np.where(d > 1e-9, d * deficit_price if deficit_price > 0 else np.inf,
+                    np.minimum(d, 0.0) * surplus_credit)
 
 
 def charge_sustaining_terminal(grids: Grids, soc_start: float, v_max_index_end: int,
-                               deficit_price: float = 0.0) -> np.ndarray:
+                               deficit_price: float = 0.0, surplus_credit: float = 0.0) -> np.ndarray:
     """terminal_cost[nv, ns]: ``soc_terminal_row`` on every admissible speed, +inf above
     ``v_max_index_end``."""
     nv = len(grids.v_grid)
-    term = soc_terminal_row(grids, soc_start, deficit_price)[None, :] * np.ones((nv, 1))
+    term = soc_terminal_row(grids, soc_start, deficit_price, surplus_credit)[None, :] * np.ones((nv, 1))
     term[v_max_index_end + 1:] = np.inf
     return term
 
@@ -76,7 +80,8 @@ def _fastest_reachable(route_grid: RouteGrid, grids: Grids, tables: ProfileTable
 
 
 def exit_terminal_cost(route: RouteData, model: StageModel, settings: ProblemSettings,
-                       grids: Grids, soc_start: float, solve, deficit_price: float = 0.0) -> np.ndarray | None:
+                       grids: Grids, soc_start: float, solve, deficit_price: float = 0.0,
+                       surplus_credit: float = 0.0) -> np.ndarray | None:
     """Terminal cost [nv, ns] at the route's end: the optimal γ·fuel + (1−γ)·time over the exit
     (``exit_route``) to its end within one velocity step of the exit's speed cap (or of the
     fastest speed the grid reaches there from standstill, if lower), its end SoC priced as
@@ -91,17 +96,17 @@ def exit_terminal_cost(route: RouteData, model: StageModel, settings: ProblemSet
     tables = stage_tables(model, grids, settings, ex.profile_length_m, ex.profile_grade)
     vmax = ex.v_max_index(grids)
     top = min(int(vmax[-1]), _fastest_reachable(ex, grids, tables, vmax))
-    term = charge_sustaining_terminal(grids, soc_start, int(vmax[-1]), deficit_price)
+    term = charge_sustaining_terminal(grids, soc_start, int(vmax[-1]), deficit_price, surplus_credit)
     term[: max(top - 1, 0)] = np.inf
     problem = build_longterm_problem(ex, grids, tables, soc_start, terminal_cost=term,
-                                     deficit_price=deficit_price)
+                                     deficit_price=deficit_price, surplus_credit=surplus_credit)
     J, _ = solve(problem)
     return np.asarray(J, float)[0]
 
 
 def build_longterm_problem(route_grid: RouteGrid, grids: Grids, tables: ProfileTables,
                            soc_start: float, terminal_cost: np.ndarray | None = None,
-                           deficit_price: float = 0.0) -> LongTermProblem:
+                           deficit_price: float = 0.0, surplus_credit: float = 0.0) -> LongTermProblem:
     """Assemble the long-term kernel problem from a route grid and its profile tables, the end
     SoC priced as ``soc_terminal_row``. With ``terminal_cost`` [nv, ns] (the exit's): speeds
     above the end's cap stay +inf, SoC at or above the start costs the exit from there, and
@@ -109,7 +114,7 @@ def build_longterm_problem(route_grid: RouteGrid, grids: Grids, tables: ProfileT
     a deficit is not put back on the exit that no trip is charged for (without a price: +inf
     below the start; the route itself is charge-sustaining)."""
     vmax = route_grid.v_max_index(grids)
-    term = charge_sustaining_terminal(grids, soc_start, int(vmax[-1]), deficit_price)
+    term = charge_sustaining_terminal(grids, soc_start, int(vmax[-1]), deficit_price, surplus_credit)
     if terminal_cost is not None:
         tc = np.array(terminal_cost, float)
         g = grids.soc_grid
@@ -221,8 +226,10 @@ def plan_longterm(route: RouteData, model: StageModel, settings: ProblemSettings
 
     t0 = time.perf_counter()
     price = settings.gamma * settings.soc_deficit_price * soc_value_g
-    term = exit_terminal_cost(route, model, settings, grids, soc_start, solve, price)
-    problem = build_longterm_problem(rg, grids, tables, soc_start, terminal_cost=term, deficit_price=price)
+    credit = settings.gamma * settings.soc_surplus_credit * soc_value_g
+    term = exit_terminal_cost(route, model, settings, grids, soc_start, solve, price, credit)
+    problem = build_longterm_problem(rg, grids, tables, soc_start, terminal_cost=term, deficit_price=price,
+                                     surplus_credit=credit)
     J, pol = solve(problem)
     solve_s = time.perf_counter() - t0
     return LongTermPlan(route=route, route_grid=rg, grids=grids, tables=tables, problem=problem,

@@ -115,6 +115,17 @@ class ProblemSettings:
     drove the last metres. Why so high: far above what recharging costs (about 1), the plans
     recharge wherever they can, as under the hard terminal; a price near 1 lets them end just
     below the start, which changes every plan's use of the battery (README) [-]."""
+    soc_surplus_credit: float = param(0.0, "-", low=0.0, high=1.0)
+    """A plan that ends the route above the start SoC is credited this share of the fuel the
+    surplus is worth (``ecotai.cycles.soc_fuel_value_g``), weighted by γ (0 = a surplus is worth
+    nothing to the plan). Why: without it, energy banked above the start SoC (regeneration
+    downhill, at a stop) is worth nothing to the plan, so it spends it on the 12 V load while
+    sailing or brakes it away by friction, while the SoC-corrected fuel the trip is scored with
+    credits it. Why a share, not the whole value: the value assumes an engine at 30 %, and at its
+    best points the engine charges for less, so the whole credit let the plan buy SoC with fuel
+    (it charged by engine); at half the value banking pays only where the energy is free. Off
+    in the eco controller: at 0.5 the fuel saving moved by less than the spread between trips,
+    up on some studies and down on others (README) [-]."""
     exit_length_m: float = param(200.0, "m", low=0.0, high=5000.0)
     """The road goes on past the route's end: the long-term terminal cost is the cost-to-go over
     an exit this long (the last segment's limit and grade) that ends within one velocity step

@@ -257,3 +257,41 @@ def test_a_priced_soc_deficit_keeps_the_plan_charge_sustaining_and_the_end_finit
     assert ps["feasible"] and ps["soc"][-1] >= 0.55 - 1e-9
     ds = g[1] - g[0]
     assert hard.J[0][0, k0] - price * ds < soft.J[0][0, k0] <= hard.J[0][0, k0]
+
+
+def test_a_surplus_credit_prices_an_end_above_the_start_soc(vehicle):
+    """``ProblemSettings.soc_surplus_credit``: an end above the start SoC is credited γ · credit ·
+    value per unit of surplus (exactly, without the exit; through the exit's own end with it),
+    an end at or below the start is priced as before, and the credit never makes a plan
+    dearer."""
+    import dataclasses
+
+    from ecotai.problem import vehicle_soc_value_g
+
+    model = vehicle_stage_model(vehicle)
+    value = vehicle_soc_value_g(vehicle, 0.55)
+    bounds, bsg = vehicle_soc_bounds(vehicle), vehicle_bsg_limits_nm(vehicle)
+    for exit_m in (0.0, SMALL.exit_length_m):
+        plain_s = dataclasses.replace(SMALL, exit_length_m=exit_m)
+        cred_s = dataclasses.replace(plain_s, soc_surplus_credit=0.5)
+        plain = plan_longterm(ROUTE, model, plain_s, 0.55, bounds, bsg, solver=kref.solve_longterm,
+                              soc_value_g=value)
+        cred = plan_longterm(ROUTE, model, cred_s, 0.55, bounds, bsg, solver=kref.solve_longterm,
+                             soc_value_g=value)
+        g = cred.grids.soc_grid
+        above = g > 0.55 + 1e-9
+        assert above.any()
+        end_p, end_c = plain.J[-1], cred.J[-1]
+        rows = np.isfinite(end_p[:, above]).all(axis=1)
+        assert rows.any()
+        credit = cred_s.gamma * 0.5 * value * (g[above] - 0.55)
+        if exit_m == 0.0:  # the end row itself
+            assert np.allclose(end_c[rows][:, above], end_p[rows][:, above] - credit)
+            assert np.allclose(end_c[rows][:, ~above], end_p[rows][:, ~above])
+        else:  # through the exit: cheaper above the start, dearer nowhere
+            assert np.all(end_c[rows][:, above] < end_p[rows][:, above] - 1e-9)
+        fin = np.isfinite(plain.J)
+        assert np.array_equal(fin, np.isfinite(cred.J))
+        assert np.all(cred.J[fin] <= plain.J[fin] + 1e-9)
+        prof = cred.greedy_profile()
+        assert prof["feasible"] and prof["soc"][-1] >= 0.55 - 1e-9
