@@ -602,3 +602,81 @@ def test_in_the_dilemma_zone_the_plan_enters_on_the_yellow(mpc):
     plan = _dp(mpc.plan(now, 240.0, 10.0, 0.55, [SignalInfo(300.0, green, legal)], None))
     t, _ = _crossing_time(plan, line)
     assert t >= now + 60.0
+
+
+def test_a_lead_driving_off_ahead_exempts_no_boundary_within_its_forecast_from_the_floor(mpc):
+    """Rolling at 1.2 m/s at 100 m, 12 m behind a lead that drives off at 1.5 m/s² (forecast
+    for 10 s, then held): a drive at the floor keeps the safe gap to it (``floor_blocked`` is
+    False), so the boundaries the ego reaches within the forecast are free: the sweep, timing a
+    green 60 s away at the signal at 300 m, has no state below the floor there; only boundaries beyond
+    the forecast keep the lead's reach (the held forecast does not say where the lead will
+    stop). A lead forecast to stop holds the ego below the floor: its reach stands."""
+    rules = mpc.standing
+    t = np.arange(1, 101) * 0.1
+    leaving = LeadForecast(position_m=112.0, speed_mps=4.5, pred_speed_mps=np.clip(4.5 + 1.5 * t, 0.0, 14.0))
+    stopping = LeadForecast(position_m=112.0, speed_mps=4.5, pred_speed_mps=np.clip(4.5 - 1.5 * t, 0.0, 14.0))
+    now, x0, v0 = 50.0, 100.0, 1.2
+    sig = SignalInfo(300.0, ((now + 60.0, now + 90.0),))
+    horizon = 100 * 0.1
+    for lead, blocked in ((leaving, False), (stopping, True)):
+        b = mpc.build(now, x0, v0, 0.55, [sig], lead, ())
+        bp, glob = b.problem.boundary_position_m, b.k_global
+        lead_at = (b.lead_time_s - now, b.lead_position_m)
+        assert rules.floor_blocked(bp[0], v0, *lead_at) is blocked
+        reach = rules.free_boundaries(bp, glob, lead, end_fixed=False, lead_at=lead_at, v0_mps=v0)
+        told = rules.free_boundaries(bp, glob, lead, end_fixed=False, lead_at=lead_at, v0_mps=v0,
+                                     forecast_s=horizon)
+        assert np.all(reach <= told)  # the forecast only ever frees boundaries
+        if blocked:
+            assert np.array_equal(reach, told)
+        else:
+            freed = told & ~reach
+            assert freed.any() and np.all(bp[freed] < 300.0)
+    # the sweep itself: no state below the floor (standing or crawling) on the freed boundaries
+    # (before, every speed was reachable there)
+    b = mpc.build(now, x0, v0, 0.55, [sig], leaving, ())
+    _, sol, _ = mpc._solve_built(b)
+    J = np.asarray(sol.J)
+    bp = b.problem.boundary_position_m
+    crawl = mpc.lt.grids.v_grid < rules.floor_mps - 1e-9
+    near = np.nonzero((bp > x0 + 5.0) & (bp < x0 + 60.0))[0]
+    assert len(near) and crawl.any()
+    for j in near:
+        assert not np.isfinite(J[j][crawl]).any()
+        assert np.isfinite(J[j][~crawl]).any()
+
+
+def test_when_the_boundaries_the_forecast_frees_leave_no_plan_the_leads_reach_exempts_them_again(mpc, monkeypatch):
+    """The floor on the boundaries the lead's forecast freed leaves no plan (a lead forecast to
+    move off its queue later than the ego would pass them at the floor): the planner solves
+    again with the lead's reach exempting them, and drops the floor only when that leaves no
+    plan either — one weaker floor at a time, not straight to none."""
+    t = np.arange(1, 101) * 0.1
+    leaving = LeadForecast(position_m=140.0, speed_mps=4.5, pred_speed_mps=np.clip(4.5 + 0.5 * t, 0.0, 14.0))
+    now, x0, v0 = 50.0, 100.0, 1.2
+    sig = SignalInfo(300.0, ((now + 60.0, now + 90.0),))
+    assert mpc.build(now, x0, v0, 0.55, [sig], leaving, ()).forecast_freed
+    reach = mpc.build(now, x0, v0, 0.55, [sig], leaving, (), trust_forecast=False)
+    assert reach.floored and not reach.forecast_freed
+    real = Planner._solve_built
+
+    def failing(reach_ok: bool, tried: list):
+        """``_solve_built`` that finds no plan on a forecast-freed floor (and, unless
+        ``reach_ok``, on any floor), recording (floored, forecast_freed) of each build."""
+        def solve_built(self, built):
+            floored = bool(built.floored)
+            tried.append((floored, bool(built.forecast_freed)))
+            b, sol, ro = real(self, built)
+            if built.forecast_freed or (floored and not reach_ok):
+                ro = types.SimpleNamespace(**{**vars(ro), "feasible": np.array([True, False])})
+            return b, sol, ro
+        return solve_built
+
+    for reach_ok, expect in ((True, [(True, True), (True, False)]),
+                             (False, [(True, True), (True, False), (False, False)])):
+        tried: list = []
+        monkeypatch.setattr(Planner, "_solve_built", failing(reach_ok, tried))
+        r = mpc.plan(now, x0, v0, 0.55, [sig], leaving)
+        assert r.mode is PlanMode.DP
+        assert tried[:len(expect)] == expect
+        monkeypatch.setattr(Planner, "_solve_built", real)

@@ -64,6 +64,9 @@ class BuiltProblem:
     floored: bool = False
     """Moves into a stop or a crawl are removed on some free boundaries
     (``PlannerSettings.free_min_speed_mps``)."""
+    forecast_freed: bool = False
+    """Some of those boundaries are free only because the lead's forecast keeps it ahead of a
+    drive at the floor (``StandingRules.free_boundaries``' ``forecast_s``)."""
 
     def exact_problem(self) -> ShortTermProblem:
         """The problem with the true green ends."""
@@ -155,14 +158,17 @@ class Planner:
 
     def build(self, now_s: float, x_m: float, v_mps: float, soc: float,
               signals: list[SignalInfo], lead: LeadForecast | None,
-              served_stops: tuple[int, ...], floor: bool = True, sailing: bool = False) -> BuiltProblem | PlanMode:
+              served_stops: tuple[int, ...], floor: bool = True, sailing: bool = False,
+              trust_forecast: bool = True) -> BuiltProblem | PlanMode:
         """The short-term problem at (x, v, soc, now); ``PlanMode.END`` when the route end is
         reached, ``PlanMode.KINEMATIC_STOP`` when a stopped (predicted) lead leaves no stage to
         drive, the ego has crept past a closed signal's set-back boundary, or it rolls within
         ``min_first_stage_m`` of a closed signal's set-back boundary that the snap would make
         the plan's start. ``signals``: the windows the plan may cross in, as given (``plan``
         commits them first, ``SignalWindows.committed``). ``floor``: apply
-        ``PlannerSettings.free_min_speed_mps`` on the free boundaries. ``sailing``: the ego sails
+        ``PlannerSettings.free_min_speed_mps`` on the free boundaries; ``trust_forecast``: free
+        also the boundaries within the lead's reach that its forecast keeps clear
+        (``StandingRules.free_boundaries``' ``forecast_s``). ``sailing``: the ego sails
         now (``_sail_transition``)."""
         lt, g, ms = self.lt, self.lt.grids, self.mpc
         rg = lt.route_grid
@@ -232,10 +238,18 @@ class Planner:
                 self.settings, row.fuel_g, dt_fin, time_weight=ms.blocked_time_weight), np.inf)
         cost_row = self._slack_priced(cost_row, first_len, v0)
         t = lt.tables
-        free = (self.standing.free_boundaries(bpos, glob, lead, end_fixed=kN < kN_nominal or kN == Ng,
-                                      lead_at=None if lead is None else (lt_abs - now_s, lp), v0_mps=v0)
-                | self.standing.green_on_arrival(bpos, glob, signals, now_s, x_m, v_mps)
-                if floor else np.zeros(N + 1, bool))
+        free, freed = np.zeros(N + 1, bool), False
+        if floor:
+            def free_at(forecast_s: float) -> np.ndarray:
+                return self.standing.free_boundaries(
+                    bpos, glob, lead, end_fixed=kN < kN_nominal or kN == Ng,
+                    lead_at=None if lead is None else (lt_abs - now_s, lp), v0_mps=v0, forecast_s=forecast_s)
+            on_green = self.standing.green_on_arrival(bpos, glob, signals, now_s, x_m, v_mps)
+            free = free_at(0.0) | on_green
+            if trust_forecast and lead is not None:
+                told = free_at(len(np.asarray(lead.pred_speed_mps)) * lead.pred_dt_s) | on_green
+                freed = bool((told & ~free).any())
+                free = told
         if free[1]:
             cost_row = np.where(self.standing.unfree_speed[:, None], np.inf, cost_row)
         cost_row = self._sail_transition(cost_row, row, sailing)
@@ -278,7 +292,8 @@ class Planner:
         return BuiltProblem(problem=prob, stage_bsg_nm=np.concatenate([bsg_all, b0]),
                             k_global=glob, t_offset_s=t_off, t0_abs_s=t0_abs, i0=i0, soc0=soc0,
                             blocked=blocked, lead_time_s=lt_abs, lead_position_m=lp,
-                            exact_window_end=wen_exact, floored=bool(free.any() or np.isinf(wait[0])))
+                            exact_window_end=wen_exact, floored=bool(free.any() or np.isinf(wait[0])),
+                            forecast_freed=freed)
 
     def _closed_signal_at(self, k: int, t_s: float, signals: list[SignalInfo]) -> bool:
         """Route boundary ``k`` is the set-back boundary of a signal in range that is not green
@@ -411,6 +426,12 @@ class Planner:
                                         time.perf_counter() - t0)
         t1 = time.perf_counter()
         built, sol, ro = self._solve_built(built)
+        if not ro.feasible[-1] and built.forecast_freed:
+            # the boundaries the lead's forecast freed left no plan (the ego would pass them at the
+            # floor before the lead has gone): its reach exempts them again
+            built = self.build(now_s, x_m, v_mps, soc, signals, lead, served_stops, sailing=sailing,
+                               trust_forecast=False)
+            built, sol, ro = self._solve_built(built)
         if not ro.feasible[-1] and built.floored:
             # the free-road floor left no plan: solve again without it
             built = self.build(now_s, x_m, v_mps, soc, signals, lead, served_stops, floor=False,

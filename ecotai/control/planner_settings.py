@@ -79,7 +79,9 @@ class PlannerSettings:
     free_min_speed_mps: float = param(3.5, "m/s", low=0.0, high=10.0)
     """On a *free* boundary — no stop line (a signal's or a stop sign's set-back boundary), not
     the end of a horizon cut short by the lead or the route, and short of where the lead's
-    present rear, less the safe gap at the limit and one stage, could constrain the ego — the
+    present rear, less the safe gap at the limit and one stage, could constrain the ego (or,
+    within the lead's forecast, where that forecast keeps it ahead of a drive at the floor:
+    ``StandingRules.free_boundaries``) — the
     plan neither stands (no wait, no zero-wait stop) nor moves slower than this (0 = off) [m/s];
     nor does it wait at its start when the ego stands where nothing explains it (a green or no
     line ahead, the lead out of reach). Standing and crawling are then planned only where

@@ -88,6 +88,38 @@ class StandingRules:
         need = self.gap.d0_m + self.mpc.gap_margin_m + self.gap.time_gap_s * v
         return bool(np.any(rear_m[keep] - s < need - 1e-9))
 
+    def floor_blocked(self, x_m: float, v0_mps: float | None, t_s: np.ndarray, rear_m: np.ndarray) -> bool:
+        """Whether the lead's forecast (rear ``rear_m`` at ``t_s`` from now) comes closer than
+        the planner's safe gap (d0 + the gap margin + the time gap and the closing term of
+        ``GapParams.safe_gap_m``) to an ego that goes from ``v0_mps`` (None: the horizon's
+        highest limit) to the free-road floor at the comfort bounds and holds it, from ``x_m``
+        now [-]. Only then can the lead hold the ego below the floor; a lead that keeps ahead
+        of a drive at the floor explains no crawl, and within the forecast's horizon its reach
+        does not exempt boundaries from the floor (``free_boundaries``). Why: the lead's reach
+        is taken at the highest speed the ego can have
+        there, so a lead driving off a green 12 m ahead exempted the next 50 m, and the plan
+        crawled behind it at 1-2 m/s (timing the next signal's green) while the lead pulled
+        away at 5 m/s."""
+        if self.floor_mps <= 0:
+            return True
+        ps, gp = self.settings, self.gap
+        t, rear = np.asarray(t_s, float), np.asarray(rear_m, float)
+        keep = t >= 0.0
+        t, rear = t[keep], rear[keep]
+        if len(t) == 0:
+            return True
+        vf = self.floor_mps
+        v0 = vf if v0_mps is None else max(float(v0_mps), 0.0)
+        a = ps.accel_max_mps2 if v0 < vf else -ps.decel_max_mps2
+        t1 = (vf - v0) / a
+        v = np.where(t < t1, v0 + a * t, vf)
+        s = x_m + np.where(t < t1, v0 * t + 0.5 * a * t * t, v0 * t1 + 0.5 * a * t1 * t1 + vf * (t - t1))
+        vl = np.gradient(rear, t) if len(t) > 1 else np.zeros(1)
+        closing = v * (v - vl) / (2.0 * np.sqrt(gp.accel_mps2 * gp.decel_mps2))
+        need = np.maximum(gp.d0_m + self.mpc.gap_margin_m + gp.time_gap_s * v + closing,
+                          gp.d0_m + self.mpc.gap_margin_m)
+        return bool(np.any(rear - s < need - 1e-9))
+
     def lead_reach_m(self, rear_m, v_mps):
         """Where the lead could start to constrain the ego: its rear less d0, the gap margin,
         the time gap at the ego's speed ``v_mps`` there and one stage [m] (arrays broadcast)."""
@@ -121,12 +153,17 @@ class StandingRules:
 
     def free_boundaries(self, bpos: np.ndarray, glob: np.ndarray, lead: LeadForecast | None,
                          end_fixed: bool, lead_at: tuple[np.ndarray, np.ndarray] | None = None,
-                         v0_mps: float | None = None) -> np.ndarray:
+                         v0_mps: float | None = None, forecast_s: float = 0.0) -> np.ndarray:
         """[N+1] the horizon's free boundaries (``PlannerSettings.free_min_speed_mps``): not the
         start, no signal's or stop sign's set-back boundary, none whose speed limit is below twice
         the floor (``slow_limit``), not a horizon end the lead or the route fixes (``end_fixed``),
         and short of the lead's rear less d0, the gap margin, the
-        time gap at the highest speed the ego can have there and one stage. The lead's rear is
+        time gap at the highest speed the ego can have there and one stage — unless the ego
+        reaches the boundary within ``forecast_s`` (the forecast's own horizon, before it holds
+        its last speed) and the forecast keeps the lead ahead of a drive at the floor
+        (``floor_blocked``): there the forecast is the lead's, and a lead that keeps ahead
+        explains no crawl; beyond it the held forecast says nothing of where the lead will
+        stop (a red ahead of it), and the reach stands. The lead's rear is
         its present one, or with ``lead_at = (time from now [s], rear [m])`` its forecast
         position at the earliest time the ego could reach the boundary, the least position it
         can have when the ego gets there if the forecast holds. The ego's earliest time and
@@ -154,7 +191,12 @@ class StandingRules:
             rear = np.full(len(bpos), lead.position_m)
             if lead_at is not None:
                 rear = np.maximum(rear, np.interp(t_min, *lead_at))
-            free &= bpos < self.lead_reach_m(rear, v_at)
+            exempt = bpos >= self.lead_reach_m(rear, v_at)
+            if lead_at is not None and not self.floor_blocked(bpos[0], v0_mps, *lead_at):
+                # the forecast keeps the lead ahead of a drive at the floor: where the ego gets
+                # within the forecast's own horizon, the lead explains no crawl
+                exempt &= t_min > forecast_s
+            free &= ~exempt
         # a boundary closer to a stop (or to a start slower than the floor) than a launch to / a
         # stop from the floor speed needs at the comfort bounds is not free: the floor would
         # leave no plan there. A start at the floor speed or faster needs no launch (the rule
