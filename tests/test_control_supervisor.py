@@ -64,3 +64,34 @@ def test_speed_limit_rule_also_caps_an_emergency_fallback_without_renaming_it():
     assert out.rule == "no_plan" and out.emergency
     assert out.target_speed_mps == pytest.approx(sup.limit_cap(1032.8, 0.1)[0])
     assert out.target_speed_mps < 12.0 + 0.1 * 1.5
+
+
+def test_a_yield_the_comfortable_profile_cannot_meet_is_an_emergency_stop_at_the_line():
+    """``permissive_yield`` / ``permissive_stop``: 9.5 m short of the yield line at 6 m/s the cap is
+    the comfortable stopping profile (not an emergency); 5.6 m short, where a stop at the
+    comfort deceleration (2 m/s^2) needs 9 m, the ego brakes at the deceleration that stops it
+    at the line (3.2 m/s^2, a named emergency, the ECM splitting the torque); 1 m short, where
+    that would exceed ``SafetyParams.emergency_decel_mps2``, it cannot stop and is not braked
+    harder than the comfortable cap."""
+    from ecotai.control.supervisor import EMERGENCIES, PERMISSIVE_STOP, PERMISSIVE_YIELD
+
+    sup = _sup(segments=())
+    line = 400.0
+
+    def at(x, v):
+        o = _obs(x, v)
+        o.yield_line_m, o.yield_reason = line, "priority car"
+        return sup.supervise(o, 6.0, 5.0, 0.1, None, False)
+
+    far = at(line - 9.5, 6.0)
+    assert far.rule == PERMISSIVE_YIELD and not far.emergency and far.bsg_torque_nm == 5.0
+    assert far.target_speed_mps == pytest.approx(sup.braking_cap(0.0, 9.5 - Thresholds().line_gap_m, 0.1))
+    assert far.target_speed_mps < 6.0
+    near = at(line - 5.6, 6.0)
+    need = 36.0 / (2 * 5.6)
+    assert near.rule == PERMISSIVE_STOP and near.emergency and PERMISSIVE_STOP in EMERGENCIES
+    assert near.target_speed_mps == pytest.approx(6.0 - need * 0.1) and near.bsg_torque_nm is None
+    assert "5.6 m to the line" in near.reason and "priority car" in near.reason
+    too_close = at(line - 1.0, 6.0)  # 18 m/s^2 would be needed
+    assert too_close.rule == PERMISSIVE_YIELD and not too_close.emergency
+    assert at(line + 0.5, 3.0).rule is None  # past the line: the rule has ended

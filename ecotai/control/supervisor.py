@@ -23,6 +23,12 @@ Rules, in the order they are checked (the first that applies names the override)
   green and a priority car could reach the junction before the ego has cleared it
   (``Observation.yield_line_m``): the target is capped by a comfortable stopping profile
   ending ``Thresholds.line_gap_m`` before that line (also under an emergency).
+- ``permissive_stop`` (emergency): the same yield, but the ego is too close to the line for a
+  stop at the comfort deceleration: it brakes at the deceleration that stops it at the line,
+  up to ``SafetyParams.emergency_decel_mps2`` (beyond that it cannot stop and drives on). Why:
+  the comfortable profile, rate-limited by the tracker, let an ego that reached a light at its
+  green onset at 6 m/s, 5.6 m short of the line, roll past it at 2 m/s, and the rule ends at
+  the line: it turned left into the oncoming car it was to yield to.
 - ``stop_approach``: within ``stop_approach_m`` of an unserved stop sign the target is
   capped by a comfortable stopping profile ending ``Thresholds.stop_sign_target_m``
   before the line (also under an emergency: the fallback's own profile may be later).
@@ -47,8 +53,9 @@ STOP_DWELL = "stop_dwell"
 STOP_APPROACH = "stop_approach"
 SPEED_LIMIT = "speed_limit"
 PERMISSIVE_YIELD = "permissive_yield"
+PERMISSIVE_STOP = "permissive_stop"
 #: Rules that may exceed the comfort bounds.
-EMERGENCIES = (SAFE_GAP, NO_PLAN)
+EMERGENCIES = (SAFE_GAP, NO_PLAN, PERMISSIVE_STOP)
 
 
 @dataclass(frozen=True)
@@ -210,8 +217,15 @@ class Supervisor:
         cap(limit, SPEED_LIMIT, why_limit)
         line = obs.yield_line_m
         if line is not None and obs.position_m < line:
-            cap(self.braking_cap(0.0, line - obs.position_m - self.th.line_gap_m, hold_s), PERMISSIVE_YIELD,
-                obs.yield_reason or "permissive green: yield")
+            why_yield = obs.yield_reason or "permissive green: yield"
+            d, v = line - obs.position_m - self.th.line_gap_m, max(obs.speed_mps, 0.0)
+            need = v * v / (2.0 * max(line - obs.position_m, 1e-3))  # to stop at the line itself
+            if v * v > 2.0 * self.decel_mps2 * max(d, 0.0) + 1e-9 and self.decel_mps2 < need <= \
+                    self.safety.emergency_decel_mps2:
+                target, bsg = min(target, max(0.0, v - need * hold_s)), None
+                rule, reason = PERMISSIVE_STOP, f"{why_yield}; {line - obs.position_m:.1f} m to the line at {v:.1f} m/s: braking at {need:.1f} m/s^2"
+            else:
+                cap(self.braking_cap(0.0, d, hold_s), PERMISSIVE_YIELD, why_yield)
         if pend is not None:
             # stopping profile to the stop sign, as the speed wanted one call period ahead
             d = pend - obs.position_m - self.th.stop_sign_target_m

@@ -39,7 +39,7 @@ import numpy as np
 
 from ecotai import spat
 from ecotai.config import param
-from ecotai.control.supervisor import EMERGENCIES, PERMISSIVE_YIELD
+from ecotai.control.supervisor import EMERGENCIES, PERMISSIVE_STOP, PERMISSIVE_YIELD
 
 #: Supervisor rules that may exceed the comfort bounds (the supervisor's emergencies).
 EMERGENCY_RULES: tuple[str, ...] = EMERGENCIES
@@ -172,7 +172,7 @@ def ride_metrics(time_s, position_m, speed_mps, accel_mps2, gap_m, lead_speed_mp
     with np.errstate(invalid="ignore"):
         obstacle = np.isfinite(gap) & (gap <= settings.explain_gap_m) & (vl < settings.slow_lead_mps)
     line = _closed_line_near(t, x, v, signals, stop_signs, stop_zone_m, stop_speed_mps, settings.explain_line_m)
-    line |= np.array([rule == PERMISSIVE_YIELD for rule in ov[:n]], dtype=bool)
+    line |= np.array([rule in (PERMISSIVE_YIELD, PERMISSIVE_STOP) for rule in ov[:n]], dtype=bool)
     creep = slow & ~obstacle & ~line
     return RideMetrics(max_accel_mps2=float(max(0.0, a.max())), max_decel_mps2=float(max(0.0, -a.min())),
                        comfort_exceed_s=round(float(np.count_nonzero(beyond & ~em)) * dt_s, 1),
