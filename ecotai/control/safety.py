@@ -13,6 +13,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from ecotai.config import param
 
 
@@ -29,10 +31,10 @@ class GapParams:
     decel_mps2: float = param(2.0, "m/s^2", low=0.1, high=8.0)
     """b_max (comfortable deceleration) of the dynamic term [m/s^2]."""
 
-    def safe_gap_m(self, v_mps: float, v_lead_mps: float) -> float:
-        """d_safe for ego speed v and lead speed v_lead [m]."""
+    def safe_gap_m(self, v_mps, v_lead_mps):
+        """d_safe for ego speed v and lead speed v_lead [m] (floats or arrays, broadcast)."""
         dyn = v_mps * (v_mps - v_lead_mps) / (2 * math.sqrt(self.accel_mps2 * self.decel_mps2))
-        return max(self.d0_m, self.d0_m + v_mps * self.time_gap_s + dyn)
+        return np.maximum(self.d0_m, self.d0_m + v_mps * self.time_gap_s + dyn)
 
 
 @dataclass(frozen=True)

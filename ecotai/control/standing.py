@@ -90,8 +90,8 @@ class StandingRules:
 
     def floor_blocked(self, x_m: float, v0_mps: float | None, t_s: np.ndarray, rear_m: np.ndarray) -> bool:
         """Whether the lead's forecast (rear ``rear_m`` at ``t_s`` from now) comes closer than
-        the planner's safe gap (d0 + the gap margin + the time gap and the closing term of
-        ``GapParams.safe_gap_m``) to an ego that goes from ``v0_mps`` (None: the horizon's
+        the planner's safe gap (``GapParams.safe_gap_m`` plus the gap margin, as the sweep's
+        gap constraint) to an ego that goes from ``v0_mps`` (None: the horizon's
         highest limit) to the free-road floor at the comfort bounds and holds it, from ``x_m``
         now [-]. Only then can the lead hold the ego below the floor; a lead that keeps ahead
         of a drive at the floor explains no crawl, and within the forecast's horizon its reach
@@ -102,7 +102,7 @@ class StandingRules:
         away at 5 m/s."""
         if self.floor_mps <= 0:
             return True
-        ps, gp = self.settings, self.gap
+        ps = self.settings
         t, rear = np.asarray(t_s, float), np.asarray(rear_m, float)
         keep = t >= 0.0
         t, rear = t[keep], rear[keep]
@@ -115,9 +115,7 @@ class StandingRules:
         v = np.where(t < t1, v0 + a * t, vf)
         s = x_m + np.where(t < t1, v0 * t + 0.5 * a * t * t, v0 * t1 + 0.5 * a * t1 * t1 + vf * (t - t1))
         vl = np.gradient(rear, t) if len(t) > 1 else np.zeros(1)
-        closing = v * (v - vl) / (2.0 * np.sqrt(gp.accel_mps2 * gp.decel_mps2))
-        need = np.maximum(gp.d0_m + self.mpc.gap_margin_m + gp.time_gap_s * v + closing,
-                          gp.d0_m + self.mpc.gap_margin_m)
+        need = self.gap.safe_gap_m(v, vl) + self.mpc.gap_margin_m
         return bool(np.any(rear - s < need - 1e-9))
 
     def lead_reach_m(self, rear_m, v_mps):
@@ -192,7 +190,7 @@ class StandingRules:
             if lead_at is not None:
                 rear = np.maximum(rear, np.interp(t_min, *lead_at))
             exempt = bpos >= self.lead_reach_m(rear, v_at)
-            if lead_at is not None and not self.floor_blocked(bpos[0], v0_mps, *lead_at):
+            if forecast_s > 0 and lead_at is not None and not self.floor_blocked(bpos[0], v0_mps, *lead_at):
                 # the forecast keeps the lead ahead of a drive at the floor: where the ego gets
                 # within the forecast's own horizon, the lead explains no crawl
                 exempt &= t_min > forecast_s

@@ -161,13 +161,13 @@ class Supervisor:
         return served_now
 
     # ------------------------------------------------------------------ rules
-    def braking_cap(self, v_end_mps: float, d_m: float, hold_s: float) -> float:
-        """The speed wanted one call period (``hold_s`` [s]) ahead on the comfort-deceleration profile
-        that reaches ``v_end_mps`` ``d_m`` ahead [m/s]: never below ``v_end_mps``, and that speed
-        itself once ``d_m`` <= 0."""
+    def braking_cap(self, v_end_mps: float, d_m: float, hold_s: float, decel_mps2: float | None = None) -> float:
+        """The speed wanted one call period (``hold_s`` [s]) ahead on the profile at the comfort
+        deceleration (or ``decel_mps2``) that reaches ``v_end_mps`` ``d_m`` ahead [m/s]: never
+        below ``v_end_mps``, and that speed itself once ``d_m`` <= 0."""
         if d_m <= 0:
             return v_end_mps
-        b = self.decel_mps2
+        b = self.decel_mps2 if decel_mps2 is None else decel_mps2
         return max(v_end_mps, math.sqrt(v_end_mps * v_end_mps + 2 * b * d_m) - b * hold_s)
 
     def limit_cap(self, x_m: float, hold_s: float) -> tuple[float, str | None]:
@@ -218,14 +218,14 @@ class Supervisor:
         line = obs.yield_line_m
         if line is not None and obs.position_m < line:
             why_yield = obs.yield_reason or "permissive green: yield"
-            d, v = line - obs.position_m - self.th.line_gap_m, max(obs.speed_mps, 0.0)
-            need = v * v / (2.0 * max(line - obs.position_m, 1e-3))  # to stop at the line itself
-            if v * v > 2.0 * self.decel_mps2 * max(d, 0.0) + 1e-9 and self.decel_mps2 < need <= \
-                    self.safety.emergency_decel_mps2:
-                target, bsg = min(target, max(0.0, v - need * hold_s)), None
-                rule, reason = PERMISSIVE_STOP, f"{why_yield}; {line - obs.position_m:.1f} m to the line at {v:.1f} m/s: braking at {need:.1f} m/s^2"
+            to_line, v = line - obs.position_m, max(obs.speed_mps, 0.0)
+            need = v * v / (2.0 * max(to_line, 1e-3))  # the deceleration that stops it at the line
+            if self.decel_mps2 < need <= self.safety.emergency_decel_mps2:
+                target, bsg = min(target, self.braking_cap(0.0, to_line, hold_s, need)), None
+                rule, reason = PERMISSIVE_STOP, (f"{why_yield}; {to_line:.1f} m to the line at {v:.1f} m/s: "
+                                                 f"braking at {need:.1f} m/s^2")
             else:
-                cap(self.braking_cap(0.0, d, hold_s), PERMISSIVE_YIELD, why_yield)
+                cap(self.braking_cap(0.0, to_line - self.th.line_gap_m, hold_s), PERMISSIVE_YIELD, why_yield)
         if pend is not None:
             # stopping profile to the stop sign, as the speed wanted one call period ahead
             d = pend - obs.position_m - self.th.stop_sign_target_m
