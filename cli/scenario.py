@@ -124,7 +124,7 @@ def import_(net: Path | None, osm: Path | None, start: str, end: str, via: tuple
     (allway_stop / priority_stop junctions). What had to be approximated is
     printed as one warning line each on stderr. With --osm, netconvert first
     builds a car network NAME.net.xml.gz next to --out (the options SUMO's
-    osmWebWizard uses; see the README).
+    osmWebWizard uses; see docs/simulation.md).
 
     \b
     Example:

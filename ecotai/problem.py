@@ -48,7 +48,7 @@ class ProblemSettings:
 
     gamma: float = param(0.8, "-", low=0.0, high=1.0)
     """Weight of fuel against time: stage cost = γ·fuel_g + (1−γ)·dt_s; higher saves fuel at
-    the price of travel time (the README has the measured trade-off) [-]."""
+    the price of travel time (docs/controller.md has the measured trade-off) [-]."""
     dv_mps: float = param(0.5, "m/s", low=0.05, high=5.0)
     """Velocity grid spacing [m/s]; the grid runs from 0 to the route's top speed limit."""
     ns: int = param(11, "-", low=2, high=401)
@@ -95,7 +95,7 @@ class ProblemSettings:
     rest). The velocity grid cannot hold a glide: at 15 m/s and Δd = 10 m one grid step down is
     a 0.74 m/s² deceleration, five times the coast-down (≈ 0.14 m/s²), so strictly every sail
     move brakes and the overrun (no fuel, regeneration) is always cheaper — the DP never sails
-    (measured, README). Within the tolerance (default half a grid step) the kinetic energy the
+    (measured, docs/vehicle.md). Within the tolerance (default half a grid step) the kinetic energy the
     glide loses below the move's end speed is charged as fuel (``sail_deficit_g_per_kj``), so
     a sail move ends on the grid without pretending the car keeps its speed for free; the
     re-plan from the measured speed corrects the rest every control period [m/s]."""
@@ -104,7 +104,7 @@ class ProblemSettings:
     below its end speed: the energy the engine would have to put back, at 360 g/kWh at the
     wheels. The engine's best is 241 g/kWh (270 through a ~90 % gearbox, 0.075 g/kJ), but it
     rarely puts the energy back at its best point; at 0.075 the plans sail more, in shorter
-    sails (README) [g/kJ]."""
+    sails (docs/vehicle.md) [g/kJ]."""
     soc_deficit_price: float = param(50.0, "-", low=0.0, high=1000.0)
     """A plan that ends the route below the start SoC pays this many times the fuel the deficit
     is worth (``ecotai.cycles.soc_fuel_value_g``, the SoC correction the results are scored
@@ -114,7 +114,7 @@ class ProblemSettings:
     longer climb a whole grid step in the stages left: no plan, and the emergency fallback
     drove the last metres. Why so high: far above what recharging costs (about 1), the plans
     recharge wherever they can, as under the hard terminal; a price near 1 lets them end just
-    below the start, which changes every plan's use of the battery (README) [-]."""
+    below the start, which changes every plan's use of the battery (docs/controller.md) [-]."""
     soc_surplus_credit: float = param(0.0, "-", low=0.0, high=1.0)
     """A plan that ends the route above the start SoC is credited this share of the fuel the
     surplus is worth (``ecotai.cycles.soc_fuel_value_g``), weighted by γ (0 = a surplus is worth
@@ -125,7 +125,7 @@ class ProblemSettings:
     best points the engine charges for less, so the whole credit let the plan buy SoC with fuel
     (it charged by engine); at half the value banking pays only where the energy is free. Off
     in the eco controller: at 0.5 the fuel saving moved by less than the spread between trips,
-    up on some studies and down on others (README) [-]."""
+    up on some studies and down on others (docs/controller.md) [-]."""
     exit_length_m: float = param(200.0, "m", low=0.0, high=5000.0)
     """The road goes on past the route's end: the long-term terminal cost is the cost-to-go over
     an exit this long (the last segment's limit and grade) that ends within one velocity step

@@ -1,7 +1,7 @@
 """Settings of the short-term planner: horizon, time grid, first stage, crossing margins, gap.
 
 Why the defaults (a 2-core CPU shared with other work; the solve must sit well
-inside the 1 s control period; measurements in the README's controller section):
+inside the 1 s control period; measurements in docs/controller.md, "One control step"):
 
 - N_H = 30 stages of Δd ≈ 10 m: ~300 m ahead, the V2I range, so a signal is
   inside the horizon as soon as its SPaT is known (with 24 stages a green that

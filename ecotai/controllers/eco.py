@@ -56,8 +56,8 @@ class EcoSettings:
     with the sail decision (``ProblemSettings.sail``: the car it drives sails, so its plan may
     glide engine-off where the coast-down fits) and at γ = 0.6, not the class default 0.8:
     with the sail control the plan slows into more glides, and the higher time weight
-    keeps its travel time where it was without them (the README's suite and route19
-    tables measure both settings; ``[problem] gamma = 0.8`` and ``sail = false`` give the
+    keeps its travel time where it was without them (docs/vehicle.md, "The eco plan's sail
+    decision", measures both settings on the suite and route19; ``[problem] gamma = 0.8`` and ``sail = false`` give the
     plan without the decision)."""
     planner: PlannerSettings = PlannerSettings()
     """Short-term horizon, time grid and margins."""
