@@ -44,3 +44,33 @@ def cache_dir() -> Path:
     p = Path(os.environ.get("ECOTAI_CACHE", Path.home() / ".cache" / "ecotai"))
     p.mkdir(parents=True, exist_ok=True)
     return p
+
+
+#: ``[network] net_file`` prefix of a file inside the installed SUMO (``sumo_file``).
+SUMO_PREFIX = "sumo:"
+
+
+def sumo_homes() -> list[Path]:
+    """The SUMO installations to look in, in order: eclipse-sumo's ``sumo.SUMO_HOME`` (a
+    dependency, so always there after an install), then ``$SUMO_HOME``."""
+    homes = []
+    try:
+        import sumo  # eclipse-sumo's Python package
+
+        homes.append(Path(sumo.SUMO_HOME))
+    except ImportError:
+        pass
+    if os.environ.get("SUMO_HOME"):
+        homes.append(Path(os.environ["SUMO_HOME"]))
+    return homes
+
+
+def sumo_file(rel: str) -> Path | None:
+    """``rel`` (a path relative to SUMO_HOME, e.g. ``tools/game/DRT/osm.net.xml``) inside the
+    first SUMO installation that has it, None if none does. Why: a shipped scenario can drive
+    one of SUMO's own example networks without a copy of the file in this repository."""
+    for home in sumo_homes():
+        f = home / rel
+        if f.is_file():
+            return f
+    return None

@@ -25,6 +25,7 @@ from typing import Any
 
 from ecotai.config import check_range, load_dataclass, param, read_toml
 from ecotai.errors import ConfigError
+from ecotai.paths import SUMO_PREFIX, sumo_file, sumo_homes
 
 MPH = 0.44704
 """One mile per hour [m/s]."""
@@ -246,7 +247,9 @@ class Network:
     """Where the SUMO network comes from."""
 
     net_file: str | None = None
-    """An existing .net.xml (relative to the scenario file); None = build with netconvert."""
+    """An existing .net.xml (relative to the scenario file, or ``sumo:PATH`` = PATH inside the
+    installed SUMO, e.g. ``sumo:tools/game/DRT/osm.net.xml``, so a scenario can drive SUMO's own
+    example networks without a copy); None = build with netconvert."""
     edges: tuple[str, ...] = ()
     """The route as a list of edge ids of ``net_file`` (required with ``net_file``)."""
     cross_street_length_m: float = param(250.0, "m", low=50.0, high=2000.0)
@@ -512,9 +515,18 @@ def load_scenario(name_or_path: str | Path = "route19") -> Scenario:
         stop_signs=tuple(sorted(scen.stop_signs, key=lambda s: s.position_m)),
     )
     if scen.network.net_file is not None:
-        net = Path(scen.network.net_file)
-        if not net.is_absolute():
-            net = (path.parent / net).resolve()
+        name = scen.network.net_file
+        if name.startswith(SUMO_PREFIX):
+            rel = name[len(SUMO_PREFIX):].lstrip("/")
+            net = sumo_file(rel)
+            if net is None:
+                tried = ", ".join(str(h) for h in sumo_homes()) or "no SUMO installation found"
+                raise ConfigError(src, "network.net_file", f"{rel} is not in the installed SUMO ({tried})",
+                                  "a path relative to SUMO_HOME, e.g. sumo:tools/game/DRT/osm.net.xml")
+        else:
+            net = Path(name)
+            if not net.is_absolute():
+                net = (path.parent / net).resolve()
         if not net.is_file():
             raise ConfigError(src, "network.net_file", f"{net} does not exist")
         scen = dataclasses.replace(scen, network=dataclasses.replace(scen.network, net_file=str(net)))

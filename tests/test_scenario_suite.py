@@ -9,7 +9,9 @@ import pytest
 from click.testing import CliRunner
 from ecotai.cli.main import cli
 
+from ecotai.config import read_toml
 from ecotai.errors import ConfigError
+from ecotai.paths import SUMO_PREFIX, sumo_homes
 from ecotai.scenario import MPH, load_scenario, scenario_path, suite_scenarios
 
 MINI = Path(__file__).parent / "data" / "scenario_mini.toml"
@@ -25,9 +27,16 @@ def test_suite_covers_the_issue_cases():
     sigs = [g for s in scens.values() for g in s.signals]
     assert any(g.cycle_s == 90 and 15 <= g.green_s <= 25 for g in sigs)  # short greens
     assert any(150 <= g.cycle_s <= 180 for g in sigs) and max(g.cycle_s for g in sigs) == 180
+    drawn = {n: s for n, s in scens.items() if s.network.net_file is None}
     spacing = [min(b.position_m - a.position_m for a, b in zip(s.signals, s.signals[1:], strict=False))
-               for s in scens.values() if len(s.signals) > 2]
+               for s in drawn.values() if len(s.signals) > 2]
     assert min(spacing) == pytest.approx(200.0)  # dense signals
+    # real-network corridors: SUMO's own OSM-derived networks, named inside the installed SUMO
+    real = [s for s in scens.values() if s.network.net_file is not None]
+    assert len(real) >= 2 and all(len(s.signals) >= 5 for s in real)
+    homes = [h.resolve() for h in sumo_homes()]
+    assert all(any(Path(s.network.net_file).resolve().is_relative_to(h) for h in homes) for s in real)
+    assert all(read_toml(Path(s.source))["network"]["net_file"].startswith(SUMO_PREFIX) for s in real)
     grades = [g.grade for s in scens.values() for g in s.segments]
     assert max(grades) == pytest.approx(0.06) and min(grades) == pytest.approx(-0.06)
     assert any(round(g.speed_limit_mps / MPH) == 55 for s in scens.values() for g in s.segments)

@@ -197,6 +197,25 @@ def test_gzipped_network_imports(imported, tmp_path):
     assert load_scenario(tmp_path / "g.toml").network.net_file.endswith("t.net.xml.gz")
 
 
+def test_a_network_inside_the_installed_sumo_is_named_by_its_sumo_path(imported, tmp_path, monkeypatch):
+    """A network under SUMO_HOME is written as ``sumo:PATH`` and found there on any machine; a
+    ``sumo:`` path that no installation has is the field's error."""
+    net, _out, _info, _err = imported
+    home = tmp_path / "sumohome"
+    (home / "tools" / "x").mkdir(parents=True)
+    inside = home / "tools" / "x" / "t.net.xml"
+    inside.write_bytes(net.read_bytes())
+    monkeypatch.setenv("SUMO_HOME", str(home))
+    out = tmp_path / "elsewhere" / "s.toml"
+    res = _run(["scenario", "import", str(inside), "--from", "AJ1", "--to", "SE", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    assert 'net_file = "sumo:tools/x/t.net.xml"' in out.read_text()
+    assert Path(load_scenario(out).network.net_file) == inside.resolve()
+    out.write_text(out.read_text().replace("sumo:tools/x/t.net.xml", "sumo:tools/x/missing.net.xml"))
+    with pytest.raises(EcotaiError, match=r"network\.net_file.*tools/x/missing\.net\.xml is not in the installed SUMO"):
+        load_scenario(out)
+
+
 def test_a_light_left_out_of_the_scenario_is_an_error(imported, tmp_path):
     from ecotai.sim import build_network
 

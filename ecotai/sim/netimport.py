@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ecotai.errors import ConfigError, EcotaiError
+from ecotai.paths import SUMO_PREFIX, sumo_homes
 from ecotai.sim import lanes as L
 from ecotai.sim import programs as P
 
@@ -255,6 +256,20 @@ def _q(s: str) -> str:
     return '"' + s.replace("\\", "\\\\").replace('"', '\\"') + '"'
 
 
+def net_file_entry(net_path: Path, out: Path) -> str:
+    """``[network] net_file`` for ``net_path`` in a scenario written to ``out``: ``sumo:PATH`` for
+    a network inside the installed SUMO (its example networks: the scenario then works on any
+    machine with the package installed), else the path relative to ``out``'s folder."""
+    net = net_path.resolve()
+    for home in sumo_homes():
+        try:
+            rel = net.relative_to(home.resolve())
+        except ValueError:
+            continue
+        return SUMO_PREFIX + rel.as_posix()
+    return os.path.relpath(net, Path(out).resolve().parent)
+
+
 def render(name: str, net_rel: str, net_path: Path, edges: list[str], w: L.PathWalk, segs, has_z, signals, stops,
            spacing: float) -> str:
     """The scenario TOML, a comment on every derived value."""
@@ -273,7 +288,8 @@ def render(name: str, net_rel: str, net_path: Path, edges: list[str], w: L.PathW
     lines += [
         "",
         "[network]",
-        f"net_file = {_q(net_rel)}  # relative to this file",
+        f"net_file = {_q(net_rel)}  # " + ("inside the installed SUMO (SUMO_HOME)" if net_rel.startswith(SUMO_PREFIX)
+                                           else "relative to this file"),
         "# The shortest car-permitted path through the --via edges; the ego drives lane "
         f"{w.depart_lane} of the first edge and the lane that continues to each next edge.",
         "edges = [" + ", ".join(_q(e) for e in edges) + "]",
@@ -315,7 +331,7 @@ def import_network(net_path: Path, start: str, end: str, *, via: tuple[str, ...]
     if w.length_m < 100.0:
         raise ConfigError(src, "--to", f"the route is {w.length_m:.1f} m long", ">= 100 m (a scenario's length_m)")
     out = Path(out)
-    net_rel = os.path.relpath(net_path.resolve(), out.resolve().parent)
+    net_rel = net_file_entry(net_path, out)
     text = render(out.name.removesuffix(".toml"), net_rel, net_path, edges, w, segs, has_z, signals, stops,
                   _spacing(signals, stops))
     out.parent.mkdir(parents=True, exist_ok=True)

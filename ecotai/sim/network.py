@@ -80,17 +80,9 @@ class RouteMap:
 
 def find_binary(name: str) -> str:
     """Path of a SUMO binary (eclipse-sumo's SUMO_HOME/bin first, then PATH)."""
-    candidates = []
-    home = os.environ.get("SUMO_HOME")
-    try:
-        import sumo  # eclipse-sumo's Python package: sumo.SUMO_HOME
+    from ecotai.paths import sumo_homes
 
-        candidates.append(Path(sumo.SUMO_HOME) / "bin" / name)
-    except ImportError:
-        pass
-    if home:
-        candidates.append(Path(home) / "bin" / name)
-    for c in candidates:
+    for c in (home / "bin" / name for home in sumo_homes()):
         if c.is_file() and os.access(c, os.X_OK):
             return str(c)
     found = shutil.which(name)
