@@ -162,6 +162,32 @@ def test_tracker_commands_a_sail_only_when_the_plan_sails_long_enough():
     assert is_sail(bsg)
 
 
+def test_a_sails_target_follows_the_coast_down_up_a_descent_and_never_above_the_measured_speed_else():
+    """While sailing, the target may rise above the measured speed only as far as the coast-down
+    itself takes the car (a descent); capped at the measured speed, a car sailing downhill was held
+    at its speed on the brakes every call however much the plan accelerated."""
+    n = 8
+    t = np.arange(n + 1, dtype=float)
+    v = 6.0 + 0.5 * t  # the plan gains 0.5 m/s per second, sailing throughout
+    plan = PlanResult(PlanMode.DP, Trajectory(position_m=np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]))]),
+                                              time_s=t, depart_s=t.copy(), speed_mps=v, soc=np.full(n + 1, 0.55),
+                                              bsg_torque_nm=np.full(n + 1, SAIL_NM)))
+    coast = MODEL.sail_coast_end
+    hold = 1.0
+    for grade in (-0.04, 0.0, 0.02):
+        obs = SimpleNamespace(time_s=0.0, speed_mps=6.0, speed_limit_mps=20.0, grade=grade)
+        tr = Tracker(TrackerSettings(sail_min_s=3.0), 1.5, 2.0, 0.3, coast_end=coast)
+        target, bsg = tr.track(plan, obs, hold, True)
+        assert is_sail(bsg)
+        v1 = float(coast(np.asarray(6.0), 6.0 * hold, grade)[0])
+        if grade < 0:
+            assert v1 > 6.05 and target == pytest.approx(v1)  # the plan wants more: the coast-down's
+        else:
+            assert v1 < 6.0 and target == pytest.approx(6.0)
+        plain = Tracker(TrackerSettings(sail_min_s=3.0), 1.5, 2.0, 0.3)
+        assert plain.track(plan, obs, hold, True)[0] == pytest.approx(6.0)  # no coast model: the old cap
+
+
 def test_plant_sails_when_commanded_and_restarts_when_the_command_ends():
     plant = ForwardPlant(P)
     plant.reset(speed_mps=15.0, soc=0.55)

@@ -11,10 +11,13 @@ Order of one call (``track`` then, after the supervisor, ``limit``):
    when ``command_bsg`` is off, the plan stands, or the ego and target stand); a sail stage
    (``ecotai.problem.SAIL_NM``) is commanded as a sail only when the plan sails on for at
    least ``sail_min_s`` or a sail is already under way, else as 0 N m (engine overrun);
-   while the command is a sail the target is at most the measured speed: the car coasts at
-   its own deceleration (the brakes still act on a target below it), and a target above it
-   built a speed error in the PI driver that it closed beyond the comfort bound when the
-   sail ended;
+   while the command is a sail the target is at most the speed the sail's own coast-down
+   reaches one call period ahead, and at most the measured speed where the coast-down slows
+   the car: it coasts at its own deceleration (the brakes still act on a target below it), a
+   target above its coast built a speed error in the PI driver that it closed beyond the
+   comfort bound when the sail ended, and on a descent steep enough for the car to gain speed
+   sailing, a cap at the measured speed held it there on the brakes every call (the plan's
+   acceleration never reached the car);
 4. (supervisor) overrides;
 5. rate limit: the target rises at most ``rate_up_factor`` × the comfort acceleration per
    second, above both the previous target and the measured speed (holding the previous
@@ -30,6 +33,8 @@ At the route's end (``PlanMode.END``) the target holds the speed within the limi
 from __future__ import annotations
 
 from dataclasses import dataclass
+
+import numpy as np
 
 from ecotai.config import param
 from ecotai.control.plan import PlanResult
@@ -79,8 +84,12 @@ class Tracker:
     """Per-trip tracker state: the last target, its rate and the re-plan fade."""
 
     def __init__(self, settings: TrackerSettings, accel_max_mps2: float, decel_max_mps2: float,
-                 standing_mps: float):
+                 standing_mps: float, coast_end=None):
         self.s = settings
+        self.coast_end = coast_end
+        """``coast_end(v0 [m/s], distance [m], grade [-])`` -> the sailing coast-down's end speed
+        without brakes [m/s] (``StageModel.sail_coast_end``'s first return); None: the sail's
+        target is capped at the measured speed."""
         self.accel_max_mps2 = accel_max_mps2
         self.decel_max_mps2 = decel_max_mps2
         self.standing_mps = standing_mps
@@ -115,8 +124,17 @@ class Tracker:
             bsg = None  # standing: leave start-stop to the ECM
         self.sailing = is_sail(bsg)
         if self.sailing:
-            target = min(target, obs.speed_mps)  # the sail's own coast-down sets the speed
+            target = min(target, self.coast_cap(obs, hold_s))  # the sail's own coast-down sets the speed
         return target, bsg
+
+    def coast_cap(self, obs, hold_s: float) -> float:
+        """Step 3's cap on a sail's target: the measured speed, or the speed the coast-down
+        reaches ``hold_s`` ahead where it is higher (a descent) [m/s]."""
+        v = max(obs.speed_mps, 0.0)
+        if self.coast_end is None or v <= 0.0:
+            return v
+        v1 = float(np.asarray(self.coast_end(np.asarray(v), v * hold_s, float(obs.grade))[0]))
+        return max(v, v1)
 
     def _plan_target(self, plan, tc: float) -> float:
         """Step 1's target at centre time ``tc``: the plan's mean speed over the window [m/s]."""

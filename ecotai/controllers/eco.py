@@ -223,7 +223,8 @@ class EcoController:
                                      getattr(scenario, "stop_zone_m", 5.0),
                                      getattr(scenario, "stop_speed_mps", 0.1), ps.decel_max_mps2,
                                      segments=self.route.segments)
-        self.tracker = Tracker(st.tracker, ps.accel_max_mps2, ps.decel_max_mps2, th.ego_standing_mps)
+        self.tracker = Tracker(st.tracker, ps.accel_max_mps2, ps.decel_max_mps2, th.ego_standing_mps,
+                               coast_end=vehicle_stage_model(self._vehicle).sail_coast_end)
         self.result: PlanResult | None = None
         self.last_solve_t = -math.inf
         self.lt: LongTermPlan | None = None
