@@ -391,6 +391,25 @@ def test_a_boundary_too_close_after_a_stop_line_for_a_launch_to_the_floor_is_not
     assert wide.tolist() == [False, True, False, True, True]
 
 
+def test_a_boundary_just_short_of_a_green_line_is_free(mpc):
+    """3 m before a signal's set-back boundary (less than a stop from the floor speed at the
+    comfort deceleration, 3.5^2 / (2 x 2.0) = 3.06 m) a boundary is not free while the ego
+    might stop at that line; when a drive reaches the line in green (``green_on_arrival``,
+    handed in as ``green``) it is free, and so is the line: the plan launched behind a queue
+    crawled at 2 m/s through a green 12 m ahead."""
+    rg = mpc.lt.route_grid
+    k_sig = rg.signal_boundaries[0]
+    others = [k for k in range(1, 40) if k not in rg.signal_boundaries and k not in rg.stop_boundaries][:3]
+    bpos = np.array([200.0, 210.0, 217.0, 220.0, 230.0])
+    glob = np.array([-1, others[0], others[1], k_sig, others[2]])
+    assert mpc.standing.floor_mps ** 2 / (2 * PS.decel_max_mps2) > 3.0
+    closed = mpc.standing.free_boundaries(bpos, glob, None, end_fixed=False)
+    assert closed.tolist() == [False, True, False, False, True]
+    green = np.array([False, False, False, True, False])
+    open_ = mpc.standing.free_boundaries(bpos, glob, None, end_fixed=False, green=green)
+    assert open_.tolist() == [False, True, True, True, True]
+
+
 def test_first_stage_moves_beyond_the_true_comfort_bounds_pay_the_slack_cost(mpc):
     """The first stage's widened bounds give an off-grid start a plan; a move inside them but
     beyond the true bounds costs PlannerSettings.slack_cost more, a move within costs the same."""

@@ -240,14 +240,16 @@ class Planner:
         t = lt.tables
         free, freed = np.zeros(N + 1, bool), False
         if floor:
+            on_green = self.standing.green_on_arrival(bpos, glob, signals, now_s, x_m, v_mps)
+
             def free_at(forecast_s: float) -> np.ndarray:
                 return self.standing.free_boundaries(
                     bpos, glob, lead, end_fixed=kN < kN_nominal or kN == Ng,
-                    lead_at=None if lead is None else (lt_abs - now_s, lp), v0_mps=v0, forecast_s=forecast_s)
-            on_green = self.standing.green_on_arrival(bpos, glob, signals, now_s, x_m, v_mps)
-            free = free_at(0.0) | on_green
+                    lead_at=None if lead is None else (lt_abs - now_s, lp), v0_mps=v0, forecast_s=forecast_s,
+                    green=on_green)
+            free = free_at(0.0)
             if trust_forecast and lead is not None:
-                told = free_at(len(np.asarray(lead.pred_speed_mps)) * lead.pred_dt_s) | on_green
+                told = free_at(len(np.asarray(lead.pred_speed_mps)) * lead.pred_dt_s)
                 freed = bool((told & ~free).any())
                 free = told
         if free[1]:

@@ -151,7 +151,8 @@ class StandingRules:
 
     def free_boundaries(self, bpos: np.ndarray, glob: np.ndarray, lead: LeadForecast | None,
                          end_fixed: bool, lead_at: tuple[np.ndarray, np.ndarray] | None = None,
-                         v0_mps: float | None = None, forecast_s: float = 0.0) -> np.ndarray:
+                         v0_mps: float | None = None, forecast_s: float = 0.0,
+                         green: np.ndarray | None = None) -> np.ndarray:
         """[N+1] the horizon's free boundaries (``PlannerSettings.free_min_speed_mps``): not the
         start, no signal's or stop sign's set-back boundary, none whose speed limit is below twice
         the floor (``slow_limit``), not a horizon end the lead or the route fixes (``end_fixed``),
@@ -166,7 +167,11 @@ class StandingRules:
         position at the earliest time the ego could reach the boundary, the least position it
         can have when the ego gets there if the forecast holds. The ego's earliest time and
         highest speed: from ``v0_mps`` (None: already at the horizon's highest limit) at the
-        first stage's comfort acceleration up to that limit."""
+        first stage's comfort acceleration up to that limit. ``green``: [N+1] signal set-back
+        boundaries a drive reaches in green (``green_on_arrival``), free whatever the lead; they
+        join the mask before the launch and stop margins below, so a boundary just short of a
+        green line is not held back as if the ego might stop at that line (it crawled at 2 m/s
+        through a green 12 m ahead, launching behind a queue)."""
         free = np.zeros(len(bpos), bool)
         if not self.unfree_speed.any():
             return free
@@ -195,6 +200,8 @@ class StandingRules:
                 # within the forecast's own horizon, the lead explains no crawl
                 exempt &= t_min > forecast_s
             free &= ~exempt
+        if green is not None:
+            free |= green
         # a boundary closer to a stop (or to a start slower than the floor) than a launch to / a
         # stop from the floor speed needs at the comfort bounds is not free: the floor would
         # leave no plan there. A start at the floor speed or faster needs no launch (the rule
