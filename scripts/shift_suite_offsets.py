@@ -26,12 +26,17 @@ from ecotai.study.spec import baseline_eco_study_toml
 SUITE = Path(__file__).resolve().parents[1] / "ecotai" / "data" / "scenarios" / "suite"
 
 
+def is_real_network(text: str) -> bool:
+    """The scenario drives an existing network (``[network] net_file``), whose programs are fixed."""
+    return re.search(r"^net_file\s*=", text, flags=re.M) is not None
+
+
 def shifted(text: str, shift_s: float, seed_step: int) -> str:
     """The scenario text with every ``offset_s`` moved by ``shift_s``, ``_fz`` added to its
     name and ``seed_step`` added to its seed. A real-network scenario (``[network] net_file``)
     runs the network's own programs, whose offsets the scenario may not change, so there the
     departures move by ``shift_s`` instead: the cars meet the lights as many seconds later."""
-    if re.search(r"^net_file\s*=", text, flags=re.M):
+    if is_real_network(text):
         text = re.sub(r"^(departures_s\s*=\s*)\[([^\]]*)\]",
                       lambda m: m.group(1) + "[" + ", ".join(f"{float(d) + shift_s:.1f}" for d in m.group(2).split(",")) + "]",
                       text, flags=re.M)
@@ -56,8 +61,7 @@ def main() -> None:
     for f in sorted(SUITE.glob("*.toml")):
         dest = args.out / f"{f.stem}_fz.toml"
         text = f.read_text()
-        real = re.search(r"^net_file\s*=", text, flags=re.M) is not None
-        dest.write_text(shifted(text, (rng_real if real else rng).choice(shifts), 7))
+        dest.write_text(shifted(text, (rng_real if is_real_network(text) else rng).choice(shifts), 7))
         files.append(str(dest.resolve()))
     (args.out / "study.toml").write_text(baseline_eco_study_toml("suite-shifted", files))
     print(f"{len(files)} scenarios and study.toml in {args.out}")

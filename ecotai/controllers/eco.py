@@ -223,8 +223,10 @@ class EcoController:
                                      getattr(scenario, "stop_zone_m", 5.0),
                                      getattr(scenario, "stop_speed_mps", 0.1), ps.decel_max_mps2,
                                      segments=self.route.segments)
+        self.model = vehicle_stage_model(self._vehicle)
+        """The vehicle's quasi-static stage model: the DP's tables and the tracker's coast-down."""
         self.tracker = Tracker(st.tracker, ps.accel_max_mps2, ps.decel_max_mps2, th.ego_standing_mps,
-                               coast_end=vehicle_stage_model(self._vehicle).sail_coast_end)
+                               coast_end=self.model.sail_coast_end)
         self.result: PlanResult | None = None
         self.last_solve_t = -math.inf
         self.lt: LongTermPlan | None = None
@@ -262,7 +264,7 @@ class EcoController:
         key = (self.scenario.content_hash() if hasattr(self.scenario, "content_hash") else id(self.scenario),
                round(soc0, 4), st.problem, id(veh))
         t0 = time.perf_counter()
-        model = vehicle_stage_model(veh)
+        model = self.model
         lt = _LT_CACHE.get(key)
         if lt is None:
             lt = plan_longterm(self.route, model, st.problem, soc0, vehicle_soc_bounds(veh),
