@@ -188,6 +188,15 @@ class ShortTermProblem(_StagedArrays):
     """Deceleration bound b_max in the braking-distance term [m/s^2] (positive)."""
     gap_max_m: float = math.inf
     """Largest admissible gap (radar range) [m]."""
+    time_shift_s: np.ndarray | None = None
+    """Offset of each boundary's time grid [s], shape (N+1,), each in [0, dt) of the grid's
+    step; None = all 0. Boundary k's node n sits at horizon time ``t_grid[n] + time_shift_s[k]``:
+    ``window_start``/``window_end`` at k and the wait steps are in that frame, and a stage's
+    ``stage_dt`` is its travel time plus ``time_shift_s[k] - time_shift_s[k+1]``; the gap
+    constraint reads the lead at the true time (``tables.lead_ok_mask``). Why: the sweep's
+    time interpolation needs both neighbour nodes feasible, so at a green's end each stage that
+    ends between nodes rounds its arrival up to the next node; shifting every boundary's grid
+    onto one drive's arrivals (``ecotai.control.alignment``) keeps that drive exact."""
 
     @property
     def shape(self) -> tuple[int, int, int]:
@@ -246,6 +255,11 @@ class ShortTermProblem(_StagedArrays):
                 raise ConfigError(src, name, f"must be a number, got {val!r}") from None
             if math.isnan(val):
                 raise ConfigError(src, name, "is NaN")
+        if self.time_shift_s is not None:
+            sh = _arr(self.time_shift_s, float)
+            _check_shape(src, "time_shift_s", sh, (n + 1,), "(N+1,)")
+            if not np.all(np.isfinite(sh)):
+                raise ConfigError(src, "time_shift_s", "must be finite")
         if np.any(wc == -math.inf) or not math.isfinite(float(self.wait_dsoc)):
             raise ConfigError(src, "wait_cost/wait_dsoc", "wait_cost must be > -inf and wait_dsoc finite")
         if self.has_lead:

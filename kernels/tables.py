@@ -68,7 +68,8 @@ def lead_ok_mask(p) -> np.ndarray:
 
     gap = lead_position(t) - boundary_position_m[k] must satisfy
     gap >= max(d0, d0 + v T_gap + v (v - v_lead(t)) / (2 sqrt(a_max b_max)))
-    and gap <= gap_max_m. All True without a lead.
+    and gap <= gap_max_m, at the node's true time t = t_grid + time_shift_s[k]. All True
+    without a lead.
     """
     nv, nt, n = len(p.v_grid), len(p.t_grid), p.n_stages
     if not p.has_lead:
@@ -77,17 +78,19 @@ def lead_ok_mask(p) -> np.ndarray:
     lv = np.asarray(p.lead_speed_mps, dtype=np.float64)
     ts = float(p.lead_t0_s) + float(p.lead_dt_s) * np.arange(lp.size)
     t = np.asarray(p.t_grid, dtype=np.float64)
+    shift = getattr(p, "time_shift_s", None)
+    t = t[None, :] if shift is None else t[None, :] + np.asarray(shift, np.float64)[:, None]  # (1 | N+1, nt)
     if lp.size == 1:
-        pos_t, vl_t = np.full(nt, lp[0]), np.full(nt, lv[0])
+        pos_t, vl_t = np.full(t.shape, lp[0]), np.full(t.shape, lv[0])
     else:
         pos_t, vl_t = np.interp(t, ts, lp), np.interp(t, ts, lv)
-    v = np.asarray(p.v_grid, dtype=np.float64)[:, None]
+    v = np.asarray(p.v_grid, dtype=np.float64)[None, :, None]
     d0 = float(p.d0_m)
-    dsafe = d0 + v * float(p.t_gap_s) + v * (v - vl_t[None, :]) / (
+    dsafe = d0 + v * float(p.t_gap_s) + v * (v - vl_t[:, None, :]) / (
         2.0 * np.sqrt(float(p.a_max_mps2) * float(p.b_max_mps2)))
-    dsafe = np.maximum(dsafe, d0)  # (nv, nt)
-    gap = pos_t[None, :] - np.asarray(p.boundary_position_m, dtype=np.float64)[:, None]  # (N+1, nt)
-    ok = (gap[:, None, :] >= dsafe[None, :, :]) & (gap[:, None, :] <= float(p.gap_max_m))
+    dsafe = np.maximum(dsafe, d0)  # (1 | N+1, nv, nt)
+    gap = pos_t - np.asarray(p.boundary_position_m, dtype=np.float64)[:, None]  # (N+1, nt)
+    ok = (gap[:, None, :] >= dsafe) & (gap[:, None, :] <= float(p.gap_max_m))
     return ok
 
 

@@ -505,7 +505,7 @@ def test_when_the_true_green_ends_leave_no_plan_part_of_the_compensation_is_trie
 
     monkeypatch.setattr(mpc, "solve", solve)
     monkeypatch.setattr(planner_mod, "rollout", fake_rollout)
-    chosen, sol, ro = mpc._solve_built(built)
+    chosen, sol, ro = mpc.solve_built(built)
     shares = [(w - exact[k, 0]) / (comp[k, 0] - exact[k, 0]) for w in swept]
     assert shares == pytest.approx([1.0, 0.0, 0.5, 0.25])
     assert ro.feasible[-1] and sol == 4
@@ -513,7 +513,7 @@ def test_when_the_true_green_ends_leave_no_plan_part_of_the_compensation_is_trie
     off = dataclasses.replace(mpc.mpc, partial_compensation_tries=0)
     monkeypatch.setattr(mpc, "mpc", off)
     swept.clear()
-    _, _, ro = mpc._solve_built(built)
+    _, _, ro = mpc.solve_built(built)
     assert len(swept) == 2 and not ro.feasible[-1]  # without the retries: compensated, then exact
 
 
@@ -597,7 +597,7 @@ def test_a_lead_forecast_that_leaves_no_plan_is_replaced_by_the_lead_standing_wh
     pred[60:] = np.linspace(0.04, 0.3, 40)
     lead = LeadForecast(490.7, 2.38, pred)
     built = long_route.build(now, 360.7, 11.9, 0.55, [red], lead, (), floor=False)
-    assert not long_route._solve_built(built)[2].feasible[-1]  # the forecast itself: no plan
+    assert not long_route.solve_built(built)[2].feasible[-1]  # the forecast itself: no plan
     r = long_route.plan(now, 360.7, 11.9, 0.55, [red], lead)
     plan = _dp(r)
     assert "planned to stop behind the lead where it is now" in r.reason
@@ -654,7 +654,7 @@ def test_a_lead_driving_off_ahead_exempts_no_boundary_within_its_forecast_from_t
     # the sweep itself: no state below the floor (standing or crawling) on the freed boundaries
     # (before, every speed was reachable there)
     b = mpc.build(now, x0, v0, 0.55, [sig], leaving, ())
-    _, sol, _ = mpc._solve_built(b)
+    _, sol, _ = mpc.solve_built(b)
     J = np.asarray(sol.J)
     bp = b.problem.boundary_position_m
     crawl = mpc.lt.grids.v_grid < rules.floor_mps - 1e-9
@@ -677,10 +677,10 @@ def test_when_the_boundaries_the_forecast_frees_leave_no_plan_the_leads_reach_ex
     assert mpc.build(now, x0, v0, 0.55, [sig], leaving, ()).forecast_freed
     reach = mpc.build(now, x0, v0, 0.55, [sig], leaving, (), trust_forecast=False)
     assert reach.floored and not reach.forecast_freed
-    real = Planner._solve_built
+    real = Planner.solve_built
 
     def failing(reach_ok: bool, tried: list):
-        """``_solve_built`` that finds no plan on a forecast-freed floor (and, unless
+        """``solve_built`` that finds no plan on a forecast-freed floor (and, unless
         ``reach_ok``, on any floor), recording (floored, forecast_freed) of each build."""
         def solve_built(self, built):
             floored = bool(built.floored)
@@ -694,8 +694,8 @@ def test_when_the_boundaries_the_forecast_frees_leave_no_plan_the_leads_reach_ex
     for reach_ok, expect in ((True, [(True, True), (True, False)]),
                              (False, [(True, True), (True, False), (False, False)])):
         tried: list = []
-        monkeypatch.setattr(Planner, "_solve_built", failing(reach_ok, tried))
+        monkeypatch.setattr(Planner, "solve_built", failing(reach_ok, tried))
         r = mpc.plan(now, x0, v0, 0.55, [sig], leaving)
         assert r.mode is PlanMode.DP
         assert tried[:len(expect)] == expect
-        monkeypatch.setattr(Planner, "_solve_built", real)
+        monkeypatch.setattr(Planner, "solve_built", real)

@@ -18,71 +18,33 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from dataclasses import dataclass
 
 import numpy as np
 
+from ecotai.control.alignment import (
+    fastest_arrivals,
+    gives_up_green,
+    grid_shifts,
+    per_stage,
+    plan_cost,
+    shifted_stage_dt,
+    shifted_windows,
+)
+from ecotai.control.built import BuiltProblem
+from ecotai.control.diagnosis import why_infeasible
 from ecotai.control.first_stage import FirstStage
 from ecotai.control.forecast import LeadForecast, SignalInfo
 from ecotai.control.plan import PlanMode, PlanResult, Trajectory
 from ecotai.control.planner_settings import PlannerSettings
 from ecotai.control.safety import GapParams
 from ecotai.control.standing import StandingRules, boundary_of
-from ecotai.control.stops import crept_to_closed_line, stop_point_m
+from ecotai.control.stops import crept_to_closed_line, lead_standing_now, stop_point_m
 from ecotai.control.thresholds import Thresholds
 from ecotai.control.windows import SignalWindows
 from ecotai.kernels.problems import ShortTermProblem
 from ecotai.kernels.rollout import rollout
 from ecotai.longterm import LongTermPlan
 from ecotai.problem import ProblemSettings, StageModel, StandstillModel, stage_cost
-
-
-@dataclass(frozen=True, eq=False)
-class BuiltProblem:
-    """A short-term problem and how its horizon maps onto the route and absolute time."""
-
-    problem: ShortTermProblem
-    stage_bsg_nm: np.ndarray
-    """[P, nv, no, nu] BSG crank torque of every control (the first stage's profile last) [N m]."""
-    k_global: np.ndarray
-    """Route-grid boundary of each horizon boundary (−1: the off-grid start) [-]."""
-    t_offset_s: float
-    """Time from now to horizon time 0 (the ego snapped onto the boundary ahead) [s]."""
-    t0_abs_s: float
-    """Absolute time of horizon time 0 [s]."""
-    i0: int
-    """Start velocity index [-]."""
-    soc0: float
-    """Start SoC, clipped into the grid [-]."""
-    blocked: bool
-    """A standing lead ends the horizon early (time discounted)."""
-    lead_time_s: np.ndarray | None = None
-    lead_position_m: np.ndarray | None = None
-    exact_window_end: np.ndarray | None = None
-    """[N+1, W] the true green ends when ``problem``'s are moved later by the rounding
-    compensation (``PlannerSettings.compensate_time_rounding``); None when they are not."""
-    floored: bool = False
-    """Moves into a stop or a crawl are removed on some free boundaries
-    (``PlannerSettings.free_min_speed_mps``)."""
-    forecast_freed: bool = False
-    """Some of those boundaries are free only because the lead's forecast keeps it ahead of a
-    drive at the floor (``StandingRules.free_boundaries``' ``forecast_s``)."""
-
-    def exact_problem(self) -> ShortTermProblem:
-        """The problem with the true green ends."""
-        if self.exact_window_end is None:
-            return self.problem
-        return dataclasses.replace(self.problem, window_end=self.exact_window_end)
-
-    def partly_compensated(self, share: float) -> BuiltProblem:
-        """The problem with its green ends moved later by ``share`` (0..1) of the rounding
-        compensation (the true ends kept for the rollout)."""
-        exact = np.asarray(self.exact_window_end, float)
-        comp = np.asarray(self.problem.window_end, float)
-        moved = np.isfinite(exact) & np.isfinite(comp)
-        slack = np.subtract(comp, exact, out=np.zeros_like(comp), where=moved)
-        return dataclasses.replace(self, problem=dataclasses.replace(
-            self.problem, window_end=np.where(moved, exact + share * slack, comp)))
 
 
 class Planner:
@@ -159,7 +121,7 @@ class Planner:
     def build(self, now_s: float, x_m: float, v_mps: float, soc: float,
               signals: list[SignalInfo], lead: LeadForecast | None,
               served_stops: tuple[int, ...], floor: bool = True, sailing: bool = False,
-              trust_forecast: bool = True) -> BuiltProblem | PlanMode:
+              trust_forecast: bool = True, aligned: bool | None = None) -> BuiltProblem | PlanMode:
         """The short-term problem at (x, v, soc, now); ``PlanMode.END`` when the route end is
         reached, ``PlanMode.KINEMATIC_STOP`` when a stopped (predicted) lead leaves no stage to
         drive, the ego has crept past a closed signal's set-back boundary, or it rolls within
@@ -169,8 +131,11 @@ class Planner:
         ``PlannerSettings.free_min_speed_mps`` on the free boundaries; ``trust_forecast``: free
         also the boundaries within the lead's reach that its forecast keeps clear
         (``StandingRules.free_boundaries``' ``forecast_s``). ``sailing``: the ego sails
-        now (``_sail_transition``)."""
+        now (``_sail_transition``). ``aligned``: the time grid on the fastest drive's arrivals
+        (``ecotai.control.alignment``); None = as ``PlannerSettings.time_alignment`` says."""
         lt, g, ms = self.lt, self.lt.grids, self.mpc
+        if aligned is None:
+            aligned = ms.time_alignment == "always"
         rg = lt.route_grid
         pos = rg.boundary_position_m
         Ng = len(pos) - 1
@@ -265,14 +230,27 @@ class Planner:
         else:
             dsoc_all, dt_all, bsg_all = t.stage_dsoc, t.stage_dt, t.stage_bsg_nm
         stage_cost_all = np.concatenate([base, c0])
+        stage_dsoc, stage_dt = np.concatenate([dsoc_all, d0]), np.concatenate([dt_all, dt0])
+        stage_bsg = np.concatenate([bsg_all, b0])
         profile = np.concatenate([[base.shape[0]], rest_prof]).astype(np.int32)
         vmax_all = rg.v_max_index(g, served=served_stops)
         vmax = np.array([vmax_all[k] if k >= 0 else nv - 1 for k in glob], dtype=np.int32)
         vmax[0] = max(vmax[0], i0)
         t0_abs = now_s + t_off
         wst, wen = self.windows.horizon(signals, glob, bpos, N, t0_abs)
+        shift = arrivals = None
+        if aligned or (ms.time_alignment == "retry" and np.isfinite(wen).any()):
+            arrivals = fastest_arrivals(stage_cost_all, stage_dt, profile, vmax, i0, int(g.offset_min),
+                                        lt.terminal_cost(int(glob[-1])))
+            if aligned and arrivals is not None:
+                shift = grid_shifts(arrivals, ms.dt_grid_s)
+                stage_cost_all, stage_dsoc, stage_dt, stage_bsg = per_stage(
+                    profile, stage_cost_all, stage_dsoc, stage_dt, stage_bsg)
+                stage_dt = shifted_stage_dt(stage_dt, shift)
+                profile = np.arange(N, dtype=np.int32)
+                wst, wen = shifted_windows(wst, shift), shifted_windows(wen, shift)
         wen_exact = None
-        if ms.compensate_time_rounding and np.isfinite(wen).any():
+        if ms.compensate_time_rounding and shift is None and np.isfinite(wen).any():
             wen_exact = wen
             wen = self.windows.rounding_compensated(wen, bpos, max(v_mps, 1.0))
         soc0 = float(np.clip(soc, g.soc_grid[0], g.soc_grid[-1]))
@@ -285,17 +263,18 @@ class Planner:
 
         prob = ShortTermProblem(
             v_grid=g.v_grid, soc_grid=g.soc_grid, t_grid=t_grid, offset_min=int(g.offset_min),
-            stage_cost=stage_cost_all, stage_dsoc=np.concatenate([dsoc_all, d0]),
-            stage_dt=np.concatenate([dt_all, dt0]), stage_profile=profile,
+            stage_cost=stage_cost_all, stage_dsoc=stage_dsoc, stage_dt=stage_dt, stage_profile=profile,
             v_max_index=vmax, terminal_cost=lt.terminal_cost(int(glob[-1])),
             boundary_position_m=bpos, window_start=wst, window_end=wen,
-            wait_cost=wait, wait_dsoc=0.0,
+            wait_cost=wait, wait_dsoc=0.0, time_shift_s=shift,
             **lead_kw)
-        return BuiltProblem(problem=prob, stage_bsg_nm=np.concatenate([bsg_all, b0]),
+        return BuiltProblem(problem=prob, stage_bsg_nm=stage_bsg,
                             k_global=glob, t_offset_s=t_off, t0_abs_s=t0_abs, i0=i0, soc0=soc0,
                             blocked=blocked, lead_time_s=lt_abs, lead_position_m=lp,
                             exact_window_end=wen_exact, floored=bool(free.any() or np.isinf(wait[0])),
-                            forecast_freed=freed)
+                            forecast_freed=freed, time_shift_s=shift, fastest_s=arrivals,
+                            window_start_s=wst if shift is None else None,
+                            flags=dict(floor=floor, trust_forecast=trust_forecast, sailing=sailing))
 
     def _closed_signal_at(self, k: int, t_s: float, signals: list[SignalInfo]) -> bool:
         """Route boundary ``k`` is the set-back boundary of a signal in range that is not green
@@ -416,10 +395,13 @@ class Planner:
 
     def plan(self, now_s: float, x_m: float, v_mps: float, soc: float,
              signals: list[SignalInfo], lead: LeadForecast | None,
-             served_stops: tuple[int, ...] = (), sailing: bool = False) -> PlanResult:
-        """Build, solve and roll out (``sailing``: the ego sails now, see ``build``)."""
+             served_stops: tuple[int, ...] = (), sailing: bool = False,
+             previous: Trajectory | None = None) -> PlanResult:
+        """Build, solve and roll out (``sailing``: the ego sails now, see ``build``; ``previous``:
+        the last plan's trajectory, whose green crossings are kept, ``SignalWindows.committed``)."""
         t0 = time.perf_counter()
-        signals = [self.windows.committed(s, x_m, v_mps, now_s) for s in signals]
+        signals = [self.windows.committed(s, x_m, v_mps, now_s, self._planned_crossing(previous, s))
+                   for s in signals]
         built = self.build(now_s, x_m, v_mps, soc, signals, lead, served_stops, sailing=sailing)
         if built is PlanMode.END:
             return PlanResult(PlanMode.END)
@@ -427,18 +409,27 @@ class Planner:
             return self._kinematic_stop(now_s, x_m, v_mps, soc, signals, lead, served_stops,
                                         time.perf_counter() - t0)
         t1 = time.perf_counter()
-        built, sol, ro = self._solve_built(built)
+        built, sol, ro = self.solve_built(built)
         if not ro.feasible[-1] and built.forecast_freed:
             # the boundaries the lead's forecast freed left no plan (the ego would pass them at the
             # floor before the lead has gone): its reach exempts them again
             built = self.build(now_s, x_m, v_mps, soc, signals, lead, served_stops, sailing=sailing,
                                trust_forecast=False)
-            built, sol, ro = self._solve_built(built)
+            built, sol, ro = self.solve_built(built)
         if not ro.feasible[-1] and built.floored:
             # the free-road floor left no plan: solve again without it
             built = self.build(now_s, x_m, v_mps, soc, signals, lead, served_stops, floor=False,
                                sailing=sailing)
-            built, sol, ro = self._solve_built(built)
+            built, sol, ro = self.solve_built(built)
+        if self.mpc.time_alignment == "retry" and built.time_shift_s is None and (
+                not ro.feasible[-1] or gives_up_green(built, ro)):
+            # the integer grid rounded a green away (or every plan): the aligned frame keeps
+            # the fastest drive exact; the cheaper true rollout is the plan
+            b = self.build(now_s, x_m, v_mps, soc, signals, lead, served_stops, aligned=True, **built.flags)
+            if isinstance(b, BuiltProblem):
+                b, s2, r2 = self.solve_built(b)
+                if r2.feasible[-1] and (not ro.feasible[-1] or plan_cost(b.problem, r2) < plan_cost(built.problem, ro)):
+                    built, sol, ro = b, s2, r2
         t2 = time.perf_counter()
         reason = None
         if not ro.feasible[-1] and self._stands_behind(x_m, v_mps, lead):
@@ -446,10 +437,10 @@ class Planner:
                                         time.perf_counter() - t0)
         if not ro.feasible[-1] and lead is not None:
             # the forecast left no plan: plan against the lead standing where it is now
-            b = self.build(now_s, x_m, v_mps, soc, signals, self._lead_standing_now(lead), served_stops,
+            b = self.build(now_s, x_m, v_mps, soc, signals, lead_standing_now(lead), served_stops,
                            floor=False, sailing=sailing)
             if isinstance(b, BuiltProblem):
-                b, s2, r2 = self._solve_built(b)
+                b, s2, r2 = self.solve_built(b)
                 if r2.feasible[-1]:
                     built, sol, ro = b, s2, r2
                     reason = ("the lead's forecast left no plan: planned to stop behind the lead where it "
@@ -457,52 +448,25 @@ class Planner:
             t2 = time.perf_counter()
         if not ro.feasible[-1]:
             return PlanResult(PlanMode.INFEASIBLE, solve_ms=(t2 - t1) * 1e3, build_ms=(t1 - t0) * 1e3,
-                              reason=self._why_infeasible(now_s, x_m, v_mps, soc, signals, lead,
-                                                          served_stops, sailing))
+                              reason=why_infeasible(self, now_s, x_m, v_mps, soc, signals, lead,
+                                                     served_stops, sailing))
         return PlanResult(PlanMode.DP, self._trajectory(built, ro, now_s, x_m, v_mps, soc),
                           solve_ms=(t2 - t1) * 1e3, build_ms=(t1 - t0) * 1e3, cost=float(ro.cost),
                           waits=int(round(float(np.sum(ro.wait_s)) / self.mpc.dt_grid_s)),
                           lead_time_s=built.lead_time_s, lead_position_m=built.lead_position_m,
                           cost_to_go=self._cost_to_go(sol, built), reason=reason)
 
-    @staticmethod
-    def _lead_standing_now(lead: LeadForecast) -> LeadForecast:
-        """The lead standing at its present position from now on: the worst case of any
-        forecast (a car does not back up), the bound the planner falls back to when the forecast
-        leaves no plan. Why: a forecast of a lead creeping on at 0.6 m/s through a red line, held
-        beyond its horizon, left the ego 130 m behind it no time grid to follow it in, and the
-        emergency fallback drove a stop any plan could have made within the comfort bounds."""
-        n = max(len(np.asarray(lead.pred_speed_mps)), 1)
-        return LeadForecast(position_m=lead.position_m, speed_mps=0.0, pred_speed_mps=np.zeros(n),
-                            pred_dt_s=lead.pred_dt_s)
+    def _planned_crossing(self, previous: Trajectory | None, sig: SignalInfo) -> float | None:
+        """When ``previous`` leaves ``sig``'s set-back line (one of its boundaries) [s]; None
+        when it has no such boundary."""
+        if previous is None:
+            return None
+        line = sig.position_m - self.settings.stop_setback_m
+        pos = np.asarray(previous.position_m, float)
+        k = int(np.argmin(np.abs(pos - line))) if pos.size else -1
+        return float(previous.depart_s[k]) if k >= 0 and abs(pos[k] - line) < 0.5 else None
 
-    def _why_infeasible(self, now_s: float, x_m: float, v_mps: float, soc: float,
-                        signals: list[SignalInfo], lead: LeadForecast | None,
-                        served_stops: tuple[int, ...], sailing: bool) -> str:
-        """What leaves no plan, for the ``no_plan`` event: the same problem solved again without
-        the lead's forecast, then without each signal in range (nearest first), names the first
-        whose removal gives a plan; else the route itself (limits, stop lines, the end). Costs up
-        to 1 + len(signals) more sweeps, only on a step that has no plan. Why: "no feasible
-        plan" did not say whether the lead, the signal timing or the route was the cause."""
-        def solvable(sigs: list[SignalInfo], ld: LeadForecast | None) -> bool:
-            b = self.build(now_s, x_m, v_mps, soc, sigs, ld, served_stops, floor=False, sailing=sailing)
-            return not isinstance(b, BuiltProblem) or bool(self._solve_built(b)[2].feasible[-1])
-
-        ego = f"ego {v_mps:.1f} m/s at {x_m:.0f} m"
-        if lead is not None and solvable(signals, None):
-            return (f"no plan keeps the safe gap to the lead's forecast (lead {lead.position_m - x_m:.0f} m "
-                    f"ahead at {lead.speed_mps:.1f} m/s; {ego})")
-        for n, sig in enumerate(signals):
-            if solvable(signals[:n] + signals[n + 1:], lead):
-                nxt = next(((a, b) for a, b in sig.green_windows if b > now_s), None)
-                when = "no green ahead" if nxt is None else \
-                    f"next green {max(nxt[0] - now_s, 0.0):.1f}-{nxt[1] - now_s:.1f} s from now"
-                return (f"no plan crosses the signal {sig.position_m - x_m:.0f} m ahead in a green window "
-                        f"within the comfort bounds ({'green' if sig.green_at(now_s) else 'closed'} now, "
-                        f"{when}; {ego})")
-        return f"no plan within the comfort bounds, speed limits and stop lines of the route ({ego}, SoC {soc:.4f})"
-
-    def _solve_built(self, built: BuiltProblem):
+    def solve_built(self, built: BuiltProblem):
         """Sweep and roll out ``built`` from its start: (built, solution, rollout). With
         compensated green ends the rollout checks the true ones; when it finds no plan the
         problem is solved again with the true ends (and ``built`` returned without them)."""
@@ -536,8 +500,9 @@ class Planner:
         tq = built.stage_bsg_nm[prof, ro.velocity_index[:n], ro.offset, ro.bsg_level]
         tq = np.append(tq, tq[-1])
         pos, speed, socs = prob.boundary_position_m, ro.speed_mps, ro.soc
-        tt = ro.time_s + built.t0_abs_s
-        td = ro.time_s + ro.wait_s + built.t0_abs_s
+        shift = 0.0 if built.time_shift_s is None else built.time_shift_s
+        tt = ro.time_s + shift + built.t0_abs_s
+        td = ro.time_s + ro.wait_s + shift + built.t0_abs_s
         if built.t_offset_s > 0:  # the ego is still short of boundary 0
             pos, tt, td = (np.concatenate([[a], b]) for a, b in ((x_m, pos), (now_s, tt), (now_s, td)))
             speed, socs, tq = (np.concatenate([[a], b]) for a, b in ((v_mps, speed), (soc, socs), (tq[0], tq)))

@@ -61,6 +61,19 @@ class PlannerSettings:
     plan (the same as the start margin); the yellow that follows (3-5 s) is legal to enter
     and covers a larger tracking error. A larger margin gives up greens the human driver
     makes, each costing a whole red."""
+    time_alignment: str = param("retry", choices=("off", "retry", "always"))
+    """Where the time grid's nodes sit (``ecotai.control.alignment``). The sweep treats a time
+    node next to an infeasible one as infeasible, so next to a green's end every stage rounds
+    its arrival up to the next grid step, and next to the lead's forecast (arriving too early)
+    it rounds it later. "off": nodes at whole steps at every boundary (the rounding compensation
+    below bounds the first). "always": each boundary's grid shifted onto the fastest drive's
+    arrival there, so that drive ends every stage on a node and every green it makes is kept
+    (no compensation). "retry": whole steps, and the aligned problem is solved as well when a
+    plan gives up a green the fastest drive makes, or there is no plan; the cheaper of the two
+    rollouts at their true costs is the plan. Why not always: aligned on the fastest drive,
+    the rounding next to the lead's forecast falls on the other drives' fractions only, and
+    the plans follow a lead closer, with less room to smooth its speed changes
+    (docs/controller.md)."""
     compensate_time_rounding: bool = param(True)
     """Bound the time-interpolation creep at green ends: the sweep treats a time node next to an
     infeasible one as infeasible, so each stage before a green's end rounds the arrival up to
@@ -68,7 +81,8 @@ class PlannerSettings:
     and a green reachable at the current speed was refused. The DP's green ends are moved later
     by that rounding along a drive at the current speed; the rollout checks the true green
     windows at the exact times, and if it finds no plan the problem is solved again with the
-    true windows (so a plan is never later than a green's true end)."""
+    true windows (so a plan is never later than a green's true end). On the whole-step grid
+    only (``time_alignment`` "off", and "retry"'s first sweep)."""
     partial_compensation_tries: int = param(2, "-", low=0, high=8)
     """When neither the compensated nor the true green ends give a plan whose rollout keeps the
     true ends, the sweep is tried this many times more with 1/2, 1/4, ... of the rounding

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from ecotai.control.forecast import LeadForecast, SignalInfo
 
 
@@ -44,3 +46,14 @@ def stop_point_m(x_m: float, v_mps: float, now_s: float, lead: LeadForecast | No
         if x_m < xs < stop:
             stop = xs
     return stop
+
+
+def lead_standing_now(lead: LeadForecast) -> LeadForecast:
+    """The lead standing at its present position from now on: the worst case of any
+    forecast (a car does not back up), the bound the planner falls back to when the forecast
+    leaves no plan. Why: a forecast of a lead creeping on at 0.6 m/s through a red line, held
+    beyond its horizon, left the ego 130 m behind it no time grid to follow it in, and the
+    emergency fallback drove a stop any plan could have made within the comfort bounds."""
+    n = max(len(np.asarray(lead.pred_speed_mps)), 1)
+    return LeadForecast(position_m=lead.position_m, speed_mps=0.0, pred_speed_mps=np.zeros(n),
+                        pred_dt_s=lead.pred_dt_s)

@@ -84,7 +84,8 @@ class SignalWindows:
         span = min(max(need, ms.horizon_time_s), ms.max_horizon_time_s)
         return math.ceil(span / ms.dt_grid_s - 1e-9) * ms.dt_grid_s
 
-    def committed(self, sig: SignalInfo, x_m: float, v_mps: float, now_s: float) -> SignalInfo:
+    def committed(self, sig: SignalInfo, x_m: float, v_mps: float, now_s: float,
+                  planned_cross_s: float | None = None) -> SignalInfo:
         """``sig`` with the windows in which the plan may cross it (absolute [s]): its green
         windows, but while the ego cannot stop before its set-back line within the first stage's
         comfort deceleration (``decel_max_mps2`` × ``first_stage_slack``) from its present speed,
@@ -92,7 +93,19 @@ class SignalWindows:
         Why: a green that closes 3 s ahead of an ego 41 m out at 14.8 m/s can neither be made
         nor comfortably stopped for — the dilemma zone; entering on the yellow is legal and is
         what a driver does, and without it the step had no plan and the emergency fallback
-        drove through on the yellow."""
+        drove through on the yellow.
+
+        ``planned_cross_s``: when the previous plan crossed the set-back line then, inside a green
+        window, that window ends ``green_end_margin_s`` later (the margin is taken off again in
+        ``horizon``, so the plan may cross up to the green's true end; the yellow follows).
+        Why: the margin is there for the plant's lag behind the plan; once a plan crosses in a
+        green, the lag it was kept for must not take that green away at the next re-plan (a
+        plan 0.1 s inside the margin, 270 m out, fell 0.15 s behind in one period and the ego
+        waited out a whole red)."""
+        if planned_cross_s is not None:
+            ext = tuple((a, b + self.mpc.green_end_margin_s) if a <= planned_cross_s <= b else (a, b)
+                        for a, b in sig.green_windows)
+            sig = dataclasses.replace(sig, green_windows=ext)
         d = sig.position_m - self.settings.stop_setback_m - x_m
         v = max(v_mps, 0.0)
         limit = self.settings.decel_max_mps2 * self.mpc.first_stage_slack

@@ -332,8 +332,9 @@ class EcoController:
                            tuple(tuple(w) for w in s.legal_windows))
                 for s in obs.signals if s.position_m > obs.position_m]
         t0 = time.perf_counter()
+        prev = self.result.trajectory if self.result is not None and self.result.mode is PlanMode.DP else None
         self.result = self.planner.plan(obs.time_s, obs.position_m, obs.speed_mps, obs.soc, sigs, fc,
-                                        self._served_boundaries(), sailing=self.tracker.sailing)
+                                        self._served_boundaries(), sailing=self.tracker.sailing, previous=prev)
         ms = (time.perf_counter() - t0) * 1e3
         self.solve_ms.append(ms)
         self.last_solve_t = obs.time_s
