@@ -202,29 +202,6 @@ def test_retry_solves_the_aligned_frame_when_the_plan_gives_up_a_green(planners)
     assert crossing(retry.plan(now, x0, 12.0, 0.55, [sig], None)) <= end - MS.green_end_margin_s + 1e-6
 
 
-def test_taichi_equals_reference_on_an_aligned_problem(planners):
-    """One profile per stage, shifted stage times and windows, the gap mask at true times:
-    the Taichi sweep and the NumPy reference agree, and the shift is not trivial here."""
-    from ecotai.kernels import init_backend, solve_shortterm
-
-    from ecotai.control.forecast import LeadForecast
-
-    aligned, _ = planners
-    sig = SignalInfo(300.0, ((20.0, 45.0),))
-    lead = LeadForecast(position_m=200.0, speed_mps=9.0, pred_speed_mps=np.linspace(9.0, 6.0, 50))
-    built = aligned.build(0.0, 150.0, 11.3, 0.553, [sig], lead, ())
-    prob = built.problem
-    assert built.time_shift_s is not None and np.ptp(built.time_shift_s) > 0.1
-    assert np.asarray(prob.stage_profile).tolist() == list(range(prob.n_stages))
-    ref = kref.solve_shortterm(prob)
-    init_backend("cpu", "f64")
-    ti = solve_shortterm(prob)
-    fin = np.isfinite(ref.J)
-    assert fin.any()
-    assert np.array_equal(fin, np.isfinite(ti.J))
-    assert np.allclose(ti.J[fin], ref.J[fin], rtol=1e-4, atol=1e-4)
-
-
 # ----------------------------------------------------------------------------- commitment
 def test_a_green_the_previous_plan_crosses_in_keeps_its_true_end(planners):
     """The previous plan crosses in the green: that window ends ``green_end_margin_s`` later

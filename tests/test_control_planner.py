@@ -176,12 +176,19 @@ def test_stop_sign_is_a_stop_unless_served(mpc):
     assert served.speed_mps[k] > 0.0
 
 
-def test_taichi_equals_reference_on_a_built_problem(mpc):
+@pytest.mark.parametrize("aligned", [False, True])
+def test_taichi_equals_reference_on_a_built_problem(mpc, aligned):
+    """Also aligned (``ecotai.control.alignment``): one profile per stage, shifted stage times
+    and windows, the gap mask at true times; the shift is not trivial here."""
     from ecotai.kernels import solve_shortterm
 
     sig = SignalInfo(300.0, ((20.0, 45.0),))
     lead = LeadForecast(position_m=200.0, speed_mps=9.0, pred_speed_mps=np.linspace(9.0, 6.0, 50))
-    prob = mpc.build(0.0, 150.0, 11.3, 0.553, [sig], lead, ()).problem
+    built = mpc.build(0.0, 150.0, 11.3, 0.553, [sig], lead, (), aligned=aligned)
+    prob = built.problem
+    if aligned:
+        assert built.time_shift_s is not None and np.ptp(built.time_shift_s) > 0.1
+        assert np.asarray(prob.stage_profile).tolist() == list(range(prob.n_stages))
     ref = kref.solve_shortterm(prob)
     ti = solve_shortterm(prob)
     fin = np.isfinite(ref.J)
