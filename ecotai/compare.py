@@ -99,6 +99,7 @@ def run_controller(scenario, ctrl, departure: int, *, recorder=None, progress: b
         s["mpc_solve_ms_median"] = st["mpc_solve_ms_median"]
         s["mpc_solve_ms_p95"] = st["mpc_solve_ms_p95"]
         s["mpc_solves"] = st["mpc_solves"]
+        s["mpc_aligned_plans"] = st["mpc_aligned_plans"]
         s["longterm_solve_s"] = st["longterm_s"]
         s["mean_solve_ms"] = float(np.mean(ctrl.solve_ms)) if ctrl.solve_ms else None
         s["max_solve_ms"] = float(np.max(ctrl.solve_ms)) if ctrl.solve_ms else None

@@ -198,8 +198,11 @@ def test_retry_solves_the_aligned_frame_when_the_plan_gives_up_a_green(planners)
         assert r.mode is PlanMode.DP, r.reason
         k = int(np.argmin(np.abs(r.trajectory.position_m - line)))
         return r.trajectory.depart_s[k]
-    assert crossing(off.plan(now, x0, 12.0, 0.55, [sig], None)) >= end + 40.0  # the green given up
-    assert crossing(retry.plan(now, x0, 12.0, 0.55, [sig], None)) <= end - MS.green_end_margin_s + 1e-6
+    given_up, kept = off.plan(now, x0, 12.0, 0.55, [sig], None), retry.plan(now, x0, 12.0, 0.55, [sig], None)
+    assert crossing(given_up) >= end + 40.0 and not given_up.aligned  # the green given up
+    assert crossing(kept) <= end - MS.green_end_margin_s + 1e-6 and kept.aligned
+    # without a green at stake the retry keeps the whole-step plan
+    assert not retry.plan(now, x0, 12.0, 0.55, [], None).aligned
 
 
 # ----------------------------------------------------------------------------- commitment

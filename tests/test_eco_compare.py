@@ -82,6 +82,7 @@ def test_eco_trip_in_sumo_is_safe():
     assert s["mpc_solves"] >= 0.8 * s["travel_time_s"]  # re-solved every control period
     assert s["control_period_s"] == 1.0 and s["mpc_solve_ms_median"] is not None
     assert 0 <= s["fallbacks"] <= s["mpc_solves"]
+    assert isinstance(s["mpc_aligned_plans"], int) and 0 <= s["mpc_aligned_plans"] <= s["mpc_solves"]
 
 
 @pytest.mark.sumo

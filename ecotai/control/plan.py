@@ -120,6 +120,9 @@ class PlanResult:
     reason: str | None = None
     """Why the plan is INFEASIBLE or a KINEMATIC_STOP (for the supervisor's event), or why a DP
     plan was made against a bound instead of the lead's forecast (None otherwise)."""
+    aligned: bool = False
+    """The DP plan came from the time grid aligned to the fastest drive
+    (``PlannerSettings.time_alignment``)."""
 
     @property
     def drivable(self) -> bool:

@@ -454,7 +454,8 @@ class Planner:
                           solve_ms=(t2 - t1) * 1e3, build_ms=(t1 - t0) * 1e3, cost=float(ro.cost),
                           waits=int(round(float(np.sum(ro.wait_s)) / self.mpc.dt_grid_s)),
                           lead_time_s=built.lead_time_s, lead_position_m=built.lead_position_m,
-                          cost_to_go=self._cost_to_go(sol, built), reason=reason)
+                          cost_to_go=self._cost_to_go(sol, built), reason=reason,
+                          aligned=built.time_shift_s is not None)
 
     def _planned_crossing(self, previous: Trajectory | None, sig: SignalInfo) -> float | None:
         """When ``previous`` leaves ``sig``'s set-back line (one of its boundaries) [s]; None

@@ -175,6 +175,8 @@ class EcoController:
         self._lead_truth: tuple[np.ndarray, np.ndarray] | None = None
         self.events = []
         self.solve_ms: list[float] = []
+        self.aligned_plans = 0
+        """Solves whose plan came from the aligned time grid (``PlannerSettings.time_alignment``)."""
         self.fallbacks = 0
         self.longterm_s = float("nan")
 
@@ -233,6 +235,7 @@ class EcoController:
         self.planner: Planner | None = None
         self.events = self.supervisor.events
         self.solve_ms = []
+        self.aligned_plans = 0
         self.fallbacks = 0
         self.last_call_t = -math.inf
         # the period this controller is called at, learnt from the second call on; the first
@@ -337,6 +340,7 @@ class EcoController:
                                         self._served_boundaries(), sailing=self.tracker.sailing, previous=prev)
         ms = (time.perf_counter() - t0) * 1e3
         self.solve_ms.append(ms)
+        self.aligned_plans += int(self.result.aligned)
         self.last_solve_t = obs.time_s
         return ms
 
@@ -359,6 +363,7 @@ class EcoController:
             "mpc_solve_ms_median": float(np.median(a)) if a.size else None,
             "mpc_solve_ms_p95": float(np.percentile(a, 95)) if a.size else None,
             "mpc_solves": int(a.size),
+            "mpc_aligned_plans": self.aligned_plans,
             "control_period_s": self.settings.planner.control_period_s,
             "controller_fallbacks": self.fallbacks,
             "longterm_s": self.longterm_s,
