@@ -8,11 +8,12 @@ import dataclasses
 import numpy as np
 import pytest
 from ecotai.kernels import ShortTermProblem
-from ecotai.kernels import reference as kref
 from ecotai.kernels.tables import lead_ok_mask
+from test_control_planner import MS, PS, mpc  # noqa: F401, F811 (mpc: the fixture the planners share)
 
 from ecotai.control.alignment import (
     fastest_arrivals,
+    fastest_of,
     grid_shifts,
     shifted_stage_dt,
     shifted_windows,
@@ -20,18 +21,9 @@ from ecotai.control.alignment import (
 from ecotai.control.forecast import SignalInfo
 from ecotai.control.plan import PlanMode
 from ecotai.control.planner import Planner
-from ecotai.control.planner_settings import PlannerSettings
 from ecotai.control.safety import GapParams
 from ecotai.errors import ConfigError
-from ecotai.longterm import plan_longterm
-from ecotai.problem import (
-    ProblemSettings,
-    RouteData,
-    vehicle_bsg_limits_nm,
-    vehicle_soc_bounds,
-    vehicle_stage_model,
-    vehicle_standstill_model,
-)
+from ecotai.problem import vehicle_standstill_model
 from ecotai.vehicle.params import load_vehicle
 
 
@@ -65,7 +57,7 @@ def test_the_shifts_put_the_drive_on_nodes_and_the_frames_move_its_times():
     arrivals = np.array([0.0, 0.7, 1.4, 2.0, 3.95])
     sh = grid_shifts(arrivals, 1.0)
     assert np.all((sh >= 0) & (sh < 1.0))
-    assert np.allclose((arrivals - sh) % 1.0, 0.0, atol=1e-9) | np.allclose((arrivals - sh) % 1.0, 1.0, atol=1e-9)
+    assert (arrivals - sh) == pytest.approx(np.round(arrivals - sh), abs=1e-9)  # whole steps
     dt = np.diff(arrivals)[:, None, None] * np.ones((1, 2, 3))
     dt_sh = shifted_stage_dt(dt, sh)
     # along the drive every shifted stage time is a whole number of steps
@@ -113,22 +105,21 @@ def test_a_bad_time_shift_is_named():
 
 
 # ----------------------------------------------------------------------------- planner
-ROUTE = RouteData(length_m=600.0, segments=((0.0, 600.0, 14.0, 0.0),), stop_signs_m=(590.0,),
-                  signals_m=(300.0,))
-PS = ProblemSettings(dv_mps=1.0, ns=5, nu=3, soc_halfspan=0.04)
-MS = PlannerSettings(horizon_stages=14, dt_grid_s=1.0, horizon_time_s=60.0, backend="numpy", precision="f64")
+@pytest.fixture(scope="module")
+def make_planner(mpc):  # noqa: F811 (the imported fixture)
+    """Planners on ``test_control_planner``'s route and long-term plan, ``PlannerSettings``
+    changed by keyword."""
+    standstill = vehicle_standstill_model(load_vehicle())
+
+    def make(**kw):
+        return Planner(mpc.lt, mpc.first.model, standstill, PS, dataclasses.replace(MS, **kw), GapParams())
+    return make
 
 
 @pytest.fixture(scope="module")
-def planners():
-    veh = load_vehicle()
-    model = vehicle_stage_model(veh)
-    lt = plan_longterm(ROUTE, model, PS, 0.55, vehicle_soc_bounds(veh), vehicle_bsg_limits_nm(veh),
-                       solver=kref.solve_longterm)
-
-    def make(**kw):
-        return Planner(lt, model, vehicle_standstill_model(veh), PS, dataclasses.replace(MS, **kw), GapParams())
-    return make(time_alignment="always"), make(time_alignment="off", compensate_time_rounding=False)
+def planners(make_planner):
+    """(always aligned, whole steps without the rounding compensation)."""
+    return make_planner(time_alignment="always"), make_planner(time_alignment="off", compensate_time_rounding=False)
 
 
 def test_a_green_reachable_only_at_the_limit_is_kept_when_aligned(planners):
@@ -173,23 +164,15 @@ def _fastest_to_line(planner, now, x0, v0, line):
     sig = SignalInfo(300.0, ((now - 10.0, now + 100.0),))
     b = planner.build(now, x0, v0, 0.55, [sig], None, ())
     k = int(np.argmin(np.abs(b.problem.boundary_position_m - line)))
-    return b.t0_abs_s + b.fastest_s[k]
+    return b.t0_abs_s + fastest_of(b)[k]
 
 
-def test_retry_solves_the_aligned_frame_when_the_plan_gives_up_a_green(planners):
+def test_retry_solves_the_aligned_frame_when_the_plan_gives_up_a_green(make_planner):
     """At 12 m/s under a 14 m/s limit the green ends 0.3 s (plus the end margin) after the
     fastest drive reaches the line: compensated along the present speed, the whole-step grid
     loses it; the default planner solves the aligned frame as well and crosses in the green,
     the true cost of that plan below the next green's."""
-    veh = load_vehicle()
-    aligned, _ = planners
-    lt = aligned.lt
-    model = vehicle_stage_model(veh)
-
-    def make(mode):
-        return Planner(lt, model, vehicle_standstill_model(veh), PS,
-                       dataclasses.replace(MS, time_alignment=mode), GapParams())
-    retry, off = make("retry"), make("off")
+    retry, off = make_planner(time_alignment="retry"), make_planner(time_alignment="off")
     now, x0, line = 100.0, 196.0, 300.0 - PS.stop_setback_m
     end = _fastest_to_line(retry, now, x0, 12.0, line) + MS.green_end_margin_s + 0.3
     sig = SignalInfo(300.0, ((now - 10.0, end), (end + 40.0, end + 70.0)))
@@ -239,25 +222,35 @@ def test_a_green_lost_only_to_the_lag_behind_the_last_plan_is_kept(planners):
 
 
 def test_a_plan_gives_up_a_green_when_it_leaves_after_the_window_the_fastest_drive_is_in():
-    import types
-
     from ecotai.control.alignment import gives_up_green
 
     inf = np.inf
     ws = np.array([[-inf, -1.0], [-inf, 30.0], [-inf, -1.0]])
     we = np.array([[inf, -1.0], [8.0, 50.0], [inf, -1.0]])
-    built = types.SimpleNamespace(fastest_s=np.array([0.0, 7.0, 9.0]), window_start_s=ws,
-                                  true_window_end=lambda: we)
+    asked = []
 
-    def ro(depart_1, feasible=True):
-        t = np.array([0.0, depart_1, depart_1 + 2.0])
-        return types.SimpleNamespace(time_s=t, wait_s=np.zeros(3), feasible=np.array([True, True, feasible]))
-    assert not gives_up_green(built, ro(7.5))  # crosses in the green the fastest drive makes
-    assert gives_up_green(built, ro(31.0))  # waits for the next one
-    assert not gives_up_green(built, ro(31.0, feasible=False))
-    late = types.SimpleNamespace(fastest_s=np.array([0.0, 9.0, 11.0]), window_start_s=ws, true_window_end=lambda: we)
-    assert not gives_up_green(late, ro(31.0))  # the fastest drive misses it too
-    assert not gives_up_green(types.SimpleNamespace(fastest_s=None, window_start_s=ws), ro(31.0))
+    def fastest(t1):
+        def f():
+            asked.append(t1)
+            return np.array([0.0, t1, t1 + 2.0])
+        return f
+
+    def depart(d1):
+        return np.array([0.0, d1, d1 + 2.0])
+    assert not gives_up_green(ws, we, depart(7.5), fastest(7.0))  # crosses in the green the fastest drive makes
+    assert asked == []  # inside its first open window: the fastest drive is not needed
+    assert gives_up_green(ws, we, depart(31.0), fastest(7.0))  # waits for the next one
+    assert not gives_up_green(ws, we, depart(31.0), fastest(9.0))  # the fastest drive misses it too
+    assert not gives_up_green(ws, we, depart(31.0), lambda: None)
+    assert asked == [7.0, 9.0]
+
+
+def test_the_fastest_drive_of_an_aligned_problem_is_in_true_time(planners):
+    """``fastest_of`` gives the same true arrivals for the aligned and the whole-step problem."""
+    sig = SignalInfo(300.0, ((90.0, 200.0),))
+    a, p = (pl.build(100.0, 200.0, 12.0, 0.55, [sig], None, ()) for pl in planners)
+    assert a.time_shift_s is not None and p.time_shift_s is None
+    assert fastest_of(a) == pytest.approx(fastest_of(p), abs=1e-9)
 
 
 def test_a_plans_true_cost_adds_the_terminal_cost_at_its_end_state():

@@ -24,6 +24,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ecotai.kernels.tables import blend, node_weights
+
 
 def fastest_arrivals(stage_cost: np.ndarray, stage_dt: np.ndarray, profile: np.ndarray,
                      v_max_index: np.ndarray, i0: int, offset_min: int,
@@ -88,16 +90,34 @@ def shifted_windows(window: np.ndarray, shift_s: np.ndarray) -> np.ndarray:
     return np.where(np.isfinite(w), w - shift_s[:, None], w)
 
 
-def gives_up_green(built, ro) -> bool:
-    """The rolled-out plan ``ro`` of the unaligned ``built`` (``planner.BuiltProblem``) leaves
-    a signal's set-back boundary after the end of the green window that the fastest drive
-    arrives in there (true windows, less the crossing margins, horizon time): the rounding may
-    have cost it that green. False when the fastest drive was not computed or ``ro`` has no plan."""
-    arrive = built.fastest_s
-    if arrive is None or built.window_start_s is None or not ro.feasible[-1]:
+def fastest_of(built) -> np.ndarray | None:
+    """``fastest_arrivals`` of a built problem (``planner.BuiltProblem``), in true horizon time
+    also when it is aligned (along the fastest drive the shifted stage times are whole steps,
+    never held at 0, so its true arrival is its shifted one plus the boundary's shift) [s]."""
+    p = built.problem
+    t = fastest_arrivals(np.asarray(p.stage_cost), np.asarray(p.stage_dt), p.stage_profile, p.v_max_index,
+                         built.i0, int(p.offset_min), np.asarray(p.terminal_cost))
+    if t is None or built.time_shift_s is None:
+        return t
+    return t + np.asarray(built.time_shift_s, float)
+
+
+def gives_up_green(window_start: np.ndarray, window_end: np.ndarray, depart_s: np.ndarray,
+                   fastest) -> bool:
+    """A plan leaving boundary k at ``depart_s[k]`` (horizon time) leaves a signal's set-back
+    boundary after the end of the green window that the fastest drive arrives in there (true
+    windows [N+1, W], less the crossing margins): the rounding may have cost it that green.
+    ``fastest``: () -> the fastest drive's arrivals [N+1] or None; called only when the plan
+    leaves some signal boundary after its first window still open (the condition's necessary
+    part), since it costs a pass over the horizon."""
+    ws, we = np.asarray(window_start, float), np.asarray(window_end, float)
+    depart = np.asarray(depart_s, float)
+    open_end = np.where(np.isfinite(we) & (we >= 0), we, np.inf).min(axis=1)  # [N+1]
+    if not np.any(depart > open_end + 1e-9):
         return False
-    ws, we = np.asarray(built.window_start_s, float), built.true_window_end()
-    depart = np.asarray(ro.time_s, float) + np.asarray(ro.wait_s, float)
+    arrive = fastest()
+    if arrive is None:
+        return False
     for k, t in enumerate(arrive):
         inside = np.isfinite(we[k]) & (ws[k] <= t + 1e-9) & (t <= we[k] + 1e-9)
         if inside.any() and depart[k] > we[k][inside].max() + 1e-9:
@@ -107,13 +127,11 @@ def gives_up_green(built, ro) -> bool:
 
 def plan_cost(problem, ro) -> float:
     """A rollout's true cost: its stage and wait costs plus the terminal cost at its end state
-    (linear in SoC between the grid's nodes); +inf without a plan [cost units]."""
+    (linear in SoC between the grid's nodes, the kernels' rule); +inf without a plan [cost units]."""
     if not ro.feasible[-1]:
         return float("inf")
     term = np.asarray(problem.terminal_cost, float)[int(ro.velocity_index[-1])]
     sg = np.asarray(problem.soc_grid, float)
-    x = float(np.clip((ro.soc[-1] - sg[0]) / (sg[1] - sg[0]), 0, sg.size - 1))
-    lo = int(min(np.floor(x), sg.size - 2))
-    w = x - lo
-    end = term[lo] if w <= 1e-12 else (term[lo + 1] if w >= 1 - 1e-12 else (1 - w) * term[lo] + w * term[lo + 1])
-    return float(ro.cost) + float(end)
+    x = np.clip((ro.soc[-1] - sg[0]) / (sg[1] - sg[0]), 0.0, sg.size - 1)
+    lo, hi, w, _ = node_weights(np.asarray(x), sg.size)
+    return float(ro.cost) + float(blend(term[lo], term[hi], w))

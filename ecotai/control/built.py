@@ -44,11 +44,6 @@ class BuiltProblem:
     time_shift_s: np.ndarray | None = None
     """Offset of each boundary's time grid, the problem's times being in those frames
     (``PlannerSettings.time_alignment``; None: not aligned) [s]."""
-    fastest_s: np.ndarray | None = None
-    """Arrival at each boundary of the fastest drive (``alignment.fastest_arrivals``, horizon
-    time), where it was computed [s]."""
-    window_start_s: np.ndarray | None = None
-    """The true window starts [N+1, W] of an unaligned problem (None when aligned) [s]."""
     flags: dict = dataclasses.field(default_factory=dict)
     """The ``build`` options it was built with (floor, trust_forecast, sailing)."""
 

@@ -23,6 +23,7 @@ import numpy as np
 
 from ecotai.control.alignment import (
     fastest_arrivals,
+    fastest_of,
     gives_up_green,
     grid_shifts,
     per_stage,
@@ -238,11 +239,11 @@ class Planner:
         vmax[0] = max(vmax[0], i0)
         t0_abs = now_s + t_off
         wst, wen = self.windows.horizon(signals, glob, bpos, N, t0_abs)
-        shift = arrivals = None
-        if aligned or (ms.time_alignment == "retry" and np.isfinite(wen).any()):
+        shift = None
+        if aligned:
             arrivals = fastest_arrivals(stage_cost_all, stage_dt, profile, vmax, i0, int(g.offset_min),
                                         lt.terminal_cost(int(glob[-1])))
-            if aligned and arrivals is not None:
+            if arrivals is not None:
                 shift = grid_shifts(arrivals, ms.dt_grid_s)
                 stage_cost_all, stage_dsoc, stage_dt, stage_bsg = per_stage(
                     profile, stage_cost_all, stage_dsoc, stage_dt, stage_bsg)
@@ -272,8 +273,7 @@ class Planner:
                             k_global=glob, t_offset_s=t_off, t0_abs_s=t0_abs, i0=i0, soc0=soc0,
                             blocked=blocked, lead_time_s=lt_abs, lead_position_m=lp,
                             exact_window_end=wen_exact, floored=bool(free.any() or np.isinf(wait[0])),
-                            forecast_freed=freed, time_shift_s=shift, fastest_s=arrivals,
-                            window_start_s=wst if shift is None else None,
+                            forecast_freed=freed, time_shift_s=shift,
                             flags=dict(floor=floor, trust_forecast=trust_forecast, sailing=sailing))
 
     def _closed_signal_at(self, k: int, t_s: float, signals: list[SignalInfo]) -> bool:
@@ -422,7 +422,8 @@ class Planner:
                                sailing=sailing)
             built, sol, ro = self.solve_built(built)
         if self.mpc.time_alignment == "retry" and built.time_shift_s is None and (
-                not ro.feasible[-1] or gives_up_green(built, ro)):
+                not ro.feasible[-1] or gives_up_green(built.problem.window_start, built.true_window_end(),
+                                                      ro.time_s + ro.wait_s, lambda: fastest_of(built))):
             # the integer grid rounded a green away (or every plan): the aligned frame keeps
             # the fastest drive exact; the cheaper true rollout is the plan
             b = self.build(now_s, x_m, v_mps, soc, signals, lead, served_stops, aligned=True, **built.flags)
