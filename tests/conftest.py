@@ -63,3 +63,11 @@ def shared_data() -> Path:
     if not SHARED_DATA.is_dir():
         pytest.skip(f"reference data not found at {SHARED_DATA}")
     return SHARED_DATA
+
+
+@pytest.fixture(scope="session")
+def mpc():
+    """The control tests' planner (``planner_setup.make_planner``), built once per session."""
+    from planner_setup import make_planner
+
+    return make_planner()

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from ecotai.kernels import ShortTermProblem
 from ecotai.kernels.tables import lead_ok_mask
-from test_control_planner import MS, PS, mpc  # noqa: F401, F811 (mpc: the fixture the planners share)
+from planner_setup import MS, PS, with_settings
 
 from ecotai.control.alignment import (
     fastest_arrivals,
@@ -18,13 +18,10 @@ from ecotai.control.alignment import (
     shifted_stage_dt,
     shifted_windows,
 )
+from ecotai.control.built import BuildOptions
 from ecotai.control.forecast import SignalInfo
 from ecotai.control.plan import PlanMode
-from ecotai.control.planner import Planner
-from ecotai.control.safety import GapParams
 from ecotai.errors import ConfigError
-from ecotai.problem import vehicle_standstill_model
-from ecotai.vehicle.params import load_vehicle
 
 
 def _kinematic_tables(v: np.ndarray, dd_m: float, no: int, om: int, a_max: float):
@@ -106,14 +103,10 @@ def test_a_bad_time_shift_is_named():
 
 # ----------------------------------------------------------------------------- planner
 @pytest.fixture(scope="module")
-def make_planner(mpc):  # noqa: F811 (the imported fixture)
+def make_planner(mpc):
     """Planners on ``test_control_planner``'s route and long-term plan, ``PlannerSettings``
     changed by keyword."""
-    standstill = vehicle_standstill_model(load_vehicle())
-
-    def make(**kw):
-        return Planner(mpc.lt, mpc.first.model, standstill, PS, dataclasses.replace(MS, **kw), GapParams())
-    return make
+    return lambda **kw: with_settings(mpc, **kw)
 
 
 @pytest.fixture(scope="module")
@@ -267,3 +260,17 @@ def test_a_plans_true_cost_adds_the_terminal_cost_at_its_end_state():
     assert plan_cost(prob, ro) == pytest.approx(12.0)
     ro.feasible = np.array([True, False])
     assert plan_cost(prob, ro) == np.inf
+
+
+def test_a_problem_carries_the_build_options_a_retry_rebuilds_it_with(mpc):
+    """The aligned retry rebuilds the problem with the options of the whole-step one
+    (``BuiltProblem.options``): the same problem but for the time frame."""
+    sig = SignalInfo(300.0, ((0.0, 40.0), (90.0, 130.0)))
+    b = mpc.build(0.0, 120.0, 10.0, 0.55, [sig], None, (), floor=False, sailing=True)
+    assert b.options == BuildOptions(floor=False, trust_forecast=True, sailing=True)
+    again = mpc.build(0.0, 120.0, 10.0, 0.55, [sig], None, (), **b.options.as_kwargs())
+    np.testing.assert_array_equal(again.problem.stage_cost, b.problem.stage_cost)
+    np.testing.assert_array_equal(again.problem.wait_cost, b.problem.wait_cost)
+    default = mpc.build(0.0, 120.0, 10.0, 0.55, [sig], None, ())
+    assert default.options == BuildOptions()
+    assert default.floored and not b.floored and not again.floored

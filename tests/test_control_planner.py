@@ -10,16 +10,15 @@ import numpy as np
 import pytest
 from ecotai.kernels import reference as kref
 from ecotai.kernels.rollout import rollout
+from planner_setup import GAP, MS, PS, VEH, crossing_time, dp
 
 from ecotai.control.forecast import LeadForecast, SignalInfo
 from ecotai.control.plan import PlanMode, Trajectory
 from ecotai.control.planner import Planner
 from ecotai.control.planner_settings import PlannerSettings
-from ecotai.control.safety import GapParams
 from ecotai.control.stops import stop_point_m
 from ecotai.longterm import plan_longterm
 from ecotai.problem import (
-    ProblemSettings,
     RouteData,
     vehicle_bsg_limits_nm,
     vehicle_soc_bounds,
@@ -27,53 +26,20 @@ from ecotai.problem import (
     vehicle_standstill_model,
 )
 
-ROUTE = RouteData(length_m=600.0, segments=((0.0, 600.0, 14.0, 0.0),), stop_signs_m=(590.0,),
-                  signals_m=(300.0,))
-PS = ProblemSettings(dv_mps=1.0, ns=5, nu=3, soc_halfspan=0.04)
-MS = PlannerSettings(horizon_stages=14, dt_grid_s=1.0, horizon_time_s=60.0, backend="numpy",
-                 precision="f64")
-GAP = GapParams()
-
-
-from ecotai.vehicle.params import load_vehicle  # noqa: E402
-
-_VEH = load_vehicle()
-
-
-@pytest.fixture(scope="module")
-def mpc():
-    veh = _VEH
-    model = vehicle_stage_model(veh)
-    lt = plan_longterm(ROUTE, model, PS, 0.55, vehicle_soc_bounds(veh), vehicle_bsg_limits_nm(veh),
-                       solver=kref.solve_longterm)
-    return Planner(lt, model, vehicle_standstill_model(veh), PS, MS, GAP)
-
-
-def _dp(result, mode=PlanMode.DP) -> Trajectory:
-    """The trajectory of a result in the expected mode."""
-    assert result.mode is mode, (result.mode, result.reason)
-    return result.trajectory
-
-
-def _crossing_time(plan, x_line):
-    k = int(np.argmin(np.abs(plan.position_m - x_line)))
-    assert abs(plan.position_m[k] - x_line) < 1e-6
-    return plan.depart_s[k], plan.speed_mps[k]
-
 
 def test_red_light_plan_crosses_only_in_green(mpc):
     now = 100.0
     line = 300.0 - PS.stop_setback_m
     # red now, green from now + 25 s: at 12 m/s the ego would arrive after ~8 s
     sig = SignalInfo(300.0, ((now + 25.0, now + 60.0),))
-    plan = _dp(mpc.plan(now, 200.0, 12.0, 0.55, [sig], None))
-    t_cross, _ = _crossing_time(plan, line)
+    plan = dp(mpc.plan(now, 200.0, 12.0, 0.55, [sig], None))
+    t_cross, _ = crossing_time(plan, line)
     assert t_cross >= now + 25.0 + MS.green_start_margin_s - 1e-6
     assert t_cross <= now + 60.0 - MS.green_end_margin_s + 1e-6
     assert np.all(plan.speed_mps <= 14.0 + 1e-9)
     # the same without the signal goes through earlier
-    free = _dp(mpc.plan(now, 200.0, 12.0, 0.55, [], None))
-    assert _crossing_time(free, line)[0] < t_cross
+    free = dp(mpc.plan(now, 200.0, 12.0, 0.55, [], None))
+    assert crossing_time(free, line)[0] < t_cross
 
 
 def test_missed_green_waits_for_the_next_one(mpc):
@@ -81,8 +47,8 @@ def test_missed_green_waits_for_the_next_one(mpc):
     line = 300.0 - PS.stop_setback_m
     # green now but ending in 3 s (too soon to reach the line 98 m away); next green in 40 s
     sig = SignalInfo(300.0, ((now, now + 3.0), (now + 40.0, now + 80.0)))
-    plan = _dp(mpc.plan(now, 200.0, 10.0, 0.55, [sig], None))
-    t_cross, _ = _crossing_time(plan, line)
+    plan = dp(mpc.plan(now, 200.0, 10.0, 0.55, [sig], None))
+    t_cross, _ = crossing_time(plan, line)
     assert t_cross >= now + 40.0 + MS.green_start_margin_s - 1e-6
 
 
@@ -91,7 +57,7 @@ def test_plan_keeps_safe_gap_to_predicted_lead(mpc):
     x0, v0 = 100.0, 12.0
     lead = LeadForecast(position_m=x0 + 60.0, speed_mps=8.0, pred_speed_mps=np.full(50, 8.0))
     res = mpc.plan(now, x0, v0, 0.55, [], lead)
-    plan = _dp(res)
+    plan = dp(res)
     lead_at = np.interp(plan.time_s, res.lead_time_s, res.lead_position_m)
     vl = 8.0
     for x, t, v, xl in zip(plan.position_m, plan.time_s, plan.speed_mps, lead_at, strict=True):
@@ -100,14 +66,14 @@ def test_plan_keeps_safe_gap_to_predicted_lead(mpc):
         d_safe = max(GAP.d0_m, GAP.safe_gap_m(v, vl)) + MS.gap_margin_m
         assert xl - x >= d_safe - 1e-6
     # the lead slows the ego down compared with a free road
-    free = _dp(mpc.plan(now, x0, v0, 0.55, [], None))
+    free = dp(mpc.plan(now, x0, v0, 0.55, [], None))
     assert plan.time_s[-1] - plan.time_s[0] > 0
     assert np.mean(plan.speed_mps) < np.mean(free.speed_mps)
 
 
 def test_stopped_lead_close_ahead_holds_the_ego(mpc):
     lead = LeadForecast(position_m=108.0, speed_mps=0.0, pred_speed_mps=np.zeros(50))
-    plan = _dp(mpc.plan(50.0, 100.0, 0.0, 0.55, [], lead), PlanMode.KINEMATIC_STOP)
+    plan = dp(mpc.plan(50.0, 100.0, 0.0, 0.55, [], lead), PlanMode.KINEMATIC_STOP)
     assert np.all(plan.speed_mps == 0.0)
     # moving fast towards it there is no feasible plan: the supervisor must act
     res = mpc.plan(50.0, 100.0, 12.0, 0.55, [], lead)
@@ -125,7 +91,7 @@ def test_standing_behind_a_lead_that_will_start_stands(mpc, gap):
     built = mpc.build(50.0, 107.0, 0.0, 0.55, [], lead, ())
     sol = mpc.solve(built.problem)
     assert not rollout(built.problem, sol, 0.0, built.soc0, 0.0).feasible[-1]
-    plan = _dp(mpc.plan(50.0, 107.0, 0.0, 0.55, [], lead), PlanMode.KINEMATIC_STOP)
+    plan = dp(mpc.plan(50.0, 107.0, 0.0, 0.55, [], lead), PlanMode.KINEMATIC_STOP)
     assert np.all(plan.speed_mps == 0.0)
     assert plan.time_s[-1] - 50.0 == pytest.approx(MS.control_period_s)
     # creeping up at 3.5 m/s to the same waiting lead 13 m ahead: a constant-deceleration stop
@@ -133,12 +99,12 @@ def test_standing_behind_a_lead_that_will_start_stands(mpc, gap):
     built = mpc.build(50.0, 104.0, 3.5, 0.55, [], creep, ())
     sol = mpc.solve(built.problem)
     assert not rollout(built.problem, sol, float(built.problem.v_grid[built.i0]), built.soc0, 0.0).feasible[-1]
-    plan = _dp(mpc.plan(50.0, 104.0, 3.5, 0.55, [], creep), PlanMode.KINEMATIC_STOP)
+    plan = dp(mpc.plan(50.0, 104.0, 3.5, 0.55, [], creep), PlanMode.KINEMATIC_STOP)
     assert plan.speed_mps[-1] == 0.0
     assert plan.position_m[-1] == pytest.approx(117.0 - GAP.d0_m - MS.gap_margin_m)
     # far enough behind, the DP's own plan drives off
     lead_far = dataclasses.replace(lead, position_m=120.0)
-    plan = _dp(mpc.plan(50.0, 107.0, 0.0, 0.55, [], lead_far))
+    plan = dp(mpc.plan(50.0, 107.0, 0.0, 0.55, [], lead_far))
     assert plan.speed_mps.max() > 1.0
 
 
@@ -147,7 +113,7 @@ def test_slow_approach_to_a_standing_lead_stops_behind_it(mpc):
     behind it, the BSG left to the ECM (was an infeasible plan and a fallback)."""
     lead = LeadForecast(position_m=120.0, speed_mps=0.0, pred_speed_mps=np.zeros(50))
     # boundary 110 is within min_first_stage_m
-    plan = _dp(mpc.plan(50.0, 107.0, 3.0, 0.55, [], lead), PlanMode.KINEMATIC_STOP)
+    plan = dp(mpc.plan(50.0, 107.0, 3.0, 0.55, [], lead), PlanMode.KINEMATIC_STOP)
     stop = 120.0 - GAP.d0_m - MS.gap_margin_m
     assert plan.position_m[-1] == pytest.approx(stop)
     assert plan.speed_mps[-1] == 0.0
@@ -167,11 +133,11 @@ def test_slow_approach_to_a_standing_lead_stops_behind_it(mpc):
 
 def test_stop_sign_is_a_stop_unless_served(mpc):
     k_stop = mpc.lt.route_grid.stop_boundaries[-1]
-    plan = _dp(mpc.plan(0.0, 450.0, 12.0, 0.58, [], None))
+    plan = dp(mpc.plan(0.0, 450.0, 12.0, 0.58, [], None))
     x_stop = mpc.lt.route_grid.boundary_position_m[k_stop]
     k = int(np.argmin(np.abs(plan.position_m - x_stop)))
     assert plan.speed_mps[k] == 0.0
-    served = _dp(mpc.plan(0.0, 450.0, 12.0, 0.58, [], None, served_stops=(k_stop,)))
+    served = dp(mpc.plan(0.0, 450.0, 12.0, 0.58, [], None, served_stops=(k_stop,)))
     k = int(np.argmin(np.abs(served.position_m - x_stop)))
     assert served.speed_mps[k] > 0.0
 
@@ -263,8 +229,8 @@ def test_the_time_grid_holds_a_long_red(mpc):
     need = 125.0 + MS.green_start_margin_s + MS.green_end_margin_s + mpc.windows.drive_time_s(length, 14.0) + MS.time_slack_s
     assert built.problem.t_grid[-1] == pytest.approx(min(np.ceil(need), MS.max_horizon_time_s))
     assert built.problem.t_grid[-1] > 150.0
-    plan = _dp(mpc.plan(now, x0, 10.0, 0.55, [sig], None))
-    t_cross, _ = _crossing_time(plan, 300.0 - PS.stop_setback_m)
+    plan = dp(mpc.plan(now, x0, 10.0, 0.55, [sig], None))
+    t_cross, _ = crossing_time(plan, 300.0 - PS.stop_setback_m)
     assert now + 40.0 + MS.green_start_margin_s - 1e-6 <= t_cross <= now + 65.0 - MS.green_end_margin_s + 1e-6
     assert mpc.build(now, x0, 10.0, 0.55, [], None, ()).problem.t_grid[-1] == MS.horizon_time_s
     far = SignalInfo(300.0, ((now + 400.0, now + 430.0),))
@@ -279,7 +245,7 @@ def test_a_green_reachable_at_the_current_speed_is_taken(mpc, x0):
     now, line = 100.0, 300.0 - PS.stop_setback_m
     end = now + (line - x0) / 12.0 + MS.green_end_margin_s + 1.0
     sig = SignalInfo(300.0, ((now - 10.0, end), (end + 30.0, end + 60.0)))
-    t_cross, v = _crossing_time(_dp(mpc.plan(now, x0, 12.0, 0.55, [sig], None)), line)
+    t_cross, v = crossing_time(dp(mpc.plan(now, x0, 12.0, 0.55, [sig], None)), line)
     assert t_cross <= end - MS.green_end_margin_s + 1e-6 and v > 8.0
 
 
@@ -291,8 +257,8 @@ def test_a_long_red_is_waited_at_its_line_not_crawled_towards(mpc):
     now, x0 = 0.0, 200.0
     line = 300.0 - PS.stop_setback_m
     sig = SignalInfo(300.0, ((now + 60.0, now + 95.0),))
-    plan = _dp(mpc.plan(now, x0, 10.0, 0.55, [sig], None))
-    t_cross, _ = _crossing_time(plan, line)
+    plan = dp(mpc.plan(now, x0, 10.0, 0.55, [sig], None))
+    t_cross, _ = crossing_time(plan, line)
     assert now + 60.0 + MS.green_start_margin_s - 1e-6 <= t_cross <= now + 95.0 - MS.green_end_margin_s + 1e-6
     k = int(np.argmin(np.abs(plan.position_m - line)))
     assert plan.speed_mps[k] == 0.0
@@ -316,107 +282,6 @@ def test_the_wait_price_is_the_soc_the_standstill_draws(mpc):
     assert np.all(fin - mpc.wait_cost < 0.5 * mpc.wait_cost + 1.0)  # a price, not a ban
 
 
-def test_the_free_road_floor_applies_only_where_nothing_explains_a_stop(mpc):
-    """Free boundaries: not the start, not a signal's set-back boundary, and short of where the
-    lead could constrain the ego; with the floor off there are none."""
-    sig = SignalInfo(300.0, ((50.0, 80.0),))
-    lead = LeadForecast(position_m=260.0, speed_mps=0.0, pred_speed_mps=np.zeros(50))
-    b = mpc.build(0.0, 200.0, 10.0, 0.55, [sig], None, ())
-    pos = b.problem.boundary_position_m
-    free = mpc.standing.free_boundaries(pos, b.k_global, None, end_fixed=False)
-    assert not free[0]
-    assert not free[np.argmin(np.abs(pos - (300.0 - PS.stop_setback_m)))]
-    assert free[(pos > 200.0) & (pos < 290.0)].all()
-    with_lead = mpc.standing.free_boundaries(pos, b.k_global, lead, end_fixed=False)
-    reach = 260.0 - GAP.d0_m - MS.gap_margin_m - GAP.time_gap_s * 14.0 - PS.dd_m
-    assert not with_lead[pos >= reach].any() and with_lead[(pos > 200.0) & (pos < reach)].all()
-    off = Planner(mpc.lt, mpc.first.model, vehicle_standstill_model(_VEH), PS,
-                  dataclasses.replace(MS, free_min_speed_mps=0.0), GAP)
-    assert not off.standing.free_boundaries(pos, b.k_global, None, end_fixed=False).any()
-    assert not off.build(0.0, 200.0, 10.0, 0.55, [sig], None, ()).floored
-    assert b.floored
-
-
-def test_rolling_within_a_first_stage_of_a_red_line_is_a_kinematic_stop_to_it(mpc):
-    """1.8 m/s, 2.5 m short of a red signal's set-back boundary (closer than
-    ``min_first_stage_m``): the snap would start the DP on that boundary still moving, where
-    no move may leave it (it had no plan: the supervisor's ``no_plan`` fallback braked); the
-    plan is a kinematic stop at the boundary, within the comfort deceleration. Green on
-    arrival, the DP drives through as before."""
-    line = 300.0 - PS.stop_setback_m
-    x = line - 2.5
-    assert 2.5 < MS.min_first_stage_m
-    red = SignalInfo(300.0, ((50.0, 80.0),))
-    r = mpc.plan(10.0, x, 1.8, 0.55, [red], None, ())
-    assert r.mode is PlanMode.KINEMATIC_STOP, (r.mode, r.reason)
-    assert r.trajectory.position_m[-1] == pytest.approx(line) and r.trajectory.speed_mps[-1] == 0.0
-    assert 1.8**2 / (2 * 2.5) <= PS.decel_max_mps2
-    green = SignalInfo(300.0, ((0.0, 60.0),))
-    assert mpc.plan(10.0, x, 1.8, 0.55, [green], None, ()).mode is PlanMode.DP
-
-
-def test_a_slow_turn_keeps_the_floor_elsewhere_and_is_not_free_itself():
-    """A 9 m turn at 3.65 m/s (below twice the 3.5 m/s floor) at 450 m: the floor stays 3.5 m/s
-    on the rest of the route (it used to halve for the whole route: the plan crawled at
-    2-2.5 m/s towards reds far from the turn), and the turn's own boundaries are not free,
-    so its limit stays plannable; the plan through the turn keeps to its limit."""
-    route = RouteData(length_m=600.0, segments=((0.0, 450.0, 14.0, 0.0), (450.0, 459.0, 3.65, 0.0),
-                                                (459.0, 600.0, 14.0, 0.0)), signals_m=(300.0,))
-    veh = _VEH
-    model = vehicle_stage_model(veh)
-    lt = plan_longterm(route, model, PS, 0.55, vehicle_soc_bounds(veh), vehicle_bsg_limits_nm(veh),
-                       solver=kref.solve_longterm)
-    slow = Planner(lt, model, vehicle_standstill_model(veh), PS, MS, GAP)
-    assert slow.standing.floor_mps == pytest.approx(4.0)  # the 1 m/s grid's first speed >= 3.5
-    b = slow.build(0.0, 330.0, 10.0, 0.55, [], None, ())
-    pos = b.problem.boundary_position_m
-    free = slow.standing.free_boundaries(pos, b.k_global, None, end_fixed=False)
-    turn = (pos >= 450.0 - 1e-6) & (pos <= 459.0 + 1e-6)
-    assert turn.any() and not free[turn].any()
-    assert free[(pos > 340.0) & (pos < 440.0)].all()
-    plan = _dp(slow.plan(0.0, 330.0, 10.0, 0.55, [], None, ()))
-    inside = (plan.position_m >= 450.0) & (plan.position_m <= 459.0)
-    assert inside.any() and np.all(plan.speed_mps[inside] <= 3.65 + 1e-9)
-    before = (plan.position_m > 340.0) & (plan.position_m < 440.0)
-    assert np.all(plan.speed_mps[before] >= slow.standing.floor_mps - 1e-9)
-
-
-def test_a_boundary_too_close_after_a_stop_line_for_a_launch_to_the_floor_is_not_free(mpc):
-    """A stage of 4 m after a stop line is shorter than a launch from standstill to the floor
-    speed at the comfort acceleration (3.5^2 / (2 x 1.5) = 4.1 m): that boundary is not free
-    (else standing at the line had no plan), the next one (10 m on) is."""
-    rg = mpc.lt.route_grid
-    assert rg.signal_boundaries
-    k_sig = rg.signal_boundaries[0]
-    others = [k for k in range(1, 40) if k not in rg.signal_boundaries and k not in rg.stop_boundaries][:3]
-    bpos = np.array([200.0, 210.0, 220.0, 224.0, 234.0])
-    glob = np.array([-1, others[0], k_sig, others[1], others[2]])
-    free = mpc.standing.free_boundaries(bpos, glob, None, end_fixed=False)
-    assert free.tolist() == [False, True, False, False, True]
-    assert mpc.standing.floor_mps ** 2 / (2 * PS.accel_max_mps2) > 4.0
-    wide = mpc.standing.free_boundaries(np.array([200.0, 210.0, 220.0, 230.0, 240.0]), glob, None, end_fixed=False)
-    assert wide.tolist() == [False, True, False, True, True]
-
-
-def test_a_boundary_just_short_of_a_green_line_is_free(mpc):
-    """3 m before a signal's set-back boundary (less than a stop from the floor speed at the
-    comfort deceleration, 3.5^2 / (2 x 2.0) = 3.06 m) a boundary is not free while the ego
-    might stop at that line; when a drive reaches the line in green (``green_on_arrival``,
-    handed in as ``green``) it is free, and so is the line: the plan launched behind a queue
-    crawled at 2 m/s through a green 12 m ahead."""
-    rg = mpc.lt.route_grid
-    k_sig = rg.signal_boundaries[0]
-    others = [k for k in range(1, 40) if k not in rg.signal_boundaries and k not in rg.stop_boundaries][:3]
-    bpos = np.array([200.0, 210.0, 217.0, 220.0, 230.0])
-    glob = np.array([-1, others[0], others[1], k_sig, others[2]])
-    assert mpc.standing.floor_mps ** 2 / (2 * PS.decel_max_mps2) > 3.0
-    closed = mpc.standing.free_boundaries(bpos, glob, None, end_fixed=False)
-    assert closed.tolist() == [False, True, False, False, True]
-    green = np.array([False, False, False, True, False])
-    open_ = mpc.standing.free_boundaries(bpos, glob, None, end_fixed=False, green=green)
-    assert open_.tolist() == [False, True, True, True, True]
-
-
 def test_first_stage_moves_beyond_the_true_comfort_bounds_pay_the_slack_cost(mpc):
     """The first stage's widened bounds give an off-grid start a plan; a move inside them but
     beyond the true bounds costs PlannerSettings.slack_cost more, a move within costs the same."""
@@ -431,57 +296,6 @@ def test_first_stage_moves_beyond_the_true_comfort_bounds_pay_the_slack_cost(mpc
     assert beyond.any() and (fin & within[:, None]).any()
     np.testing.assert_allclose(priced[beyond] - row.cost[beyond], MS.slack_cost)
     np.testing.assert_array_equal(priced[fin & within[:, None]], row.cost[fin & within[:, None]])
-
-
-def test_a_lead_that_drives_off_does_not_hold_a_standing_ego(mpc):
-    """Standing at 100 m, 25 m behind a lead: a lead forecast to stand holds the ego (it may wait
-    at its start); one forecast to drive off at 2 m/s² does not (``StandingRules.free_start``
-    on the forecast: a launch now keeps the safe gap; the present-rear rule held it), and the
-    plan drives off at once."""
-    t = np.arange(1, 601) * 0.1
-    standing = LeadForecast(position_m=125.0, speed_mps=0.0, pred_speed_mps=np.zeros(600))
-    leaving = LeadForecast(position_m=125.0, speed_mps=1.0, pred_speed_mps=np.clip(1.0 + 2.0 * t, 0.0, 14.0))
-    rules = mpc.standing
-    for lead, held in ((standing, True), (leaving, False)):
-        b = mpc.build(50.0, 100.0, 0.0, 0.55, [], lead, ())
-        lead_at = (b.lead_time_s - 50.0, b.lead_position_m)
-        assert rules.launch_blocked(100.0, *lead_at) is held
-        assert rules.free_start(100.0, 50.0, [], lead, (), lead_at=lead_at) is not held
-        assert np.isinf(b.problem.wait_cost_at(0)) is not held
-    assert 100.0 >= rules.lead_reach_m(125.0, float(np.max(mpc.lt.route_grid.limit_cap_mps)))
-    plan = _dp(mpc.plan(50.0, 100.0, 0.0, 0.55, [], leaving))
-    assert plan.depart_s[0] == pytest.approx(plan.time_s[0])  # no wait at the start
-    assert plan.speed_at(53.0) > 1.0
-
-
-def test_a_slow_roll_just_short_of_a_boundary_starts_the_plan_at_its_earliest_arrival(mpc):
-    """Rolling at 0.3 m/s 2 m short of a boundary (closer than ``min_first_stage_m``): the plan
-    starts there at the earliest arrival at the comfort acceleration (~1.5 s), not at
-    distance / speed (~6.7 s), which made the ego crawl at its roll speed."""
-    pos = mpc.lt.route_grid.boundary_position_m
-    x = float(pos[10]) - 2.0
-    b = mpc.build(50.0, x, 0.3, 0.55, [], None, ())
-    a = PS.accel_max_mps2
-    assert b.t_offset_s == pytest.approx((np.sqrt(0.09 + 2 * a * 2.0) - 0.3) / a)
-    assert b.t_offset_s < 2.0 / 0.3 / 3
-    fast = mpc.build(50.0, x, 12.0, 0.55, [], None, ())
-    assert fast.t_offset_s == pytest.approx(2.0 / 12.0, rel=0.02)  # at speed: about distance / speed
-
-
-def test_the_boundary_just_ahead_of_an_ego_rolling_at_the_floor_is_free(mpc):
-    """4.5 m short of a boundary (less than a launch to the floor speed at the comfort
-    acceleration): from standstill it is not free (the floor would leave no plan), rolling at
-    the floor speed it is — the launch rule let the DP stop there and crawl off again."""
-    rules = mpc.standing
-    pos = mpc.lt.route_grid.boundary_position_m
-    x = float(pos[10]) - 4.5
-    assert 4.5 < rules.floor_mps ** 2 / (2 * PS.accel_max_mps2)
-    b = mpc.build(0.0, x, rules.floor_mps, 0.55, [], None, ())
-    bp, glob = b.problem.boundary_position_m, b.k_global
-    assert bp[1] == pytest.approx(pos[10])
-    assert not rules.free_boundaries(bp, glob, None, end_fixed=False, v0_mps=0.0)[1]
-    rolling = rules.free_boundaries(bp, glob, None, end_fixed=False, v0_mps=rules.floor_mps)
-    assert rolling[1] and not rolling[0]
 
 
 def test_when_the_true_green_ends_leave_no_plan_part_of_the_compensation_is_tried(mpc, monkeypatch):
@@ -531,7 +345,7 @@ def test_a_car_a_little_below_the_start_soc_near_the_route_end_still_has_a_plan(
     drives out of the route at its speed."""
     from ecotai.problem import vehicle_soc_value_g
 
-    veh = _VEH
+    veh = VEH
     model = vehicle_stage_model(veh)
     route = RouteData(length_m=400.0, segments=((0.0, 400.0, 14.0, 0.0),))
     out = {}
@@ -541,7 +355,7 @@ def test_a_car_a_little_below_the_start_soc_near_the_route_end_still_has_a_plan(
         planner = Planner(lt, model, vehicle_standstill_model(veh), PS, MS, GAP)
         out[value > 0] = planner.plan(50.0, 384.0, 13.0, 0.5497, [], None)
     assert out[False].mode is PlanMode.INFEASIBLE
-    plan = _dp(out[True])
+    plan = dp(out[True])
     assert plan.position_m[-1] == pytest.approx(400.0)
     assert np.all(plan.speed_mps >= 11.0)
 
@@ -568,9 +382,8 @@ def test_a_step_without_a_plan_names_what_leaves_none(mpc):
 @pytest.fixture(scope="module")
 def long_route():
     """A 900 m route at 14 m/s with signals at 500 and 700 m, the default planner settings."""
-    from ecotai.control.planner_settings import PlannerSettings
 
-    veh = _VEH
+    veh = VEH
     model = vehicle_stage_model(veh)
     route = RouteData(length_m=900.0, segments=((0.0, 900.0, 14.0, 0.0),), signals_m=(500.0, 700.0))
     lt = plan_longterm(route, model, PS, 0.55, vehicle_soc_bounds(veh), vehicle_bsg_limits_nm(veh),
@@ -588,9 +401,9 @@ def test_the_time_grid_holds_a_red_and_then_the_next_signals_following_green(lon
     b = SignalInfo(700.0, ((now + 14.5, now + 35.5), (now + 124.5, now + 145.5)))
     built = long_route.build(now, 472.0, 5.0, 0.55, [a, b], None, ())
     assert built.problem.t_grid[-1] >= 124.5 + 0.5
-    plan = _dp(long_route.plan(now, 472.0, 5.0, 0.55, [a, b], None))
-    t_a, _ = _crossing_time(plan, 500.0 - PS.stop_setback_m)
-    t_b, _ = _crossing_time(plan, 700.0 - PS.stop_setback_m)
+    plan = dp(long_route.plan(now, 472.0, 5.0, 0.55, [a, b], None))
+    t_a, _ = crossing_time(plan, 500.0 - PS.stop_setback_m)
+    t_b, _ = crossing_time(plan, 700.0 - PS.stop_setback_m)
     assert now + 25.2 <= t_a <= now + 83.2 and now + 124.5 <= t_b <= now + 145.5
 
 
@@ -606,7 +419,7 @@ def test_a_lead_forecast_that_leaves_no_plan_is_replaced_by_the_lead_standing_wh
     built = long_route.build(now, 360.7, 11.9, 0.55, [red], lead, (), floor=False)
     assert not long_route.solve_built(built)[2].feasible[-1]  # the forecast itself: no plan
     r = long_route.plan(now, 360.7, 11.9, 0.55, [red], lead)
-    plan = _dp(r)
+    plan = dp(r)
     assert "planned to stop behind the lead where it is now" in r.reason
     # it never plans to come closer than d0 to where the lead is now, and is slowing to it
     assert plan.position_m.max() <= 490.7 - GAP.d0_m + 1e-6 and plan.speed_mps[-1] <= 3.0
@@ -620,89 +433,12 @@ def test_in_the_dilemma_zone_the_plan_enters_on_the_yellow(mpc):
     green = ((now - 20.0, now + 3.1), (now + 60.0, now + 90.0))
     legal = ((now - 20.0, now + 7.1), (now + 60.0, now + 94.0))
     line = 300.0 - PS.stop_setback_m
-    plan = _dp(mpc.plan(now, 257.0, 14.8, 0.55, [SignalInfo(300.0, green, legal)], None))
-    t, _ = _crossing_time(plan, line)
+    plan = dp(mpc.plan(now, 257.0, 14.8, 0.55, [SignalInfo(300.0, green, legal)], None))
+    t, _ = crossing_time(plan, line)
     assert now + 3.1 - MS.green_end_margin_s < t <= now + 7.1 - MS.green_end_margin_s
     assert mpc.plan(now, 257.0, 14.8, 0.55, [SignalInfo(300.0, green)], None).mode is PlanMode.INFEASIBLE
     # 60 m out at 10 m/s the ego stops comfortably: the yellow is not entered
-    plan = _dp(mpc.plan(now, 240.0, 10.0, 0.55, [SignalInfo(300.0, green, legal)], None))
-    t, _ = _crossing_time(plan, line)
+    plan = dp(mpc.plan(now, 240.0, 10.0, 0.55, [SignalInfo(300.0, green, legal)], None))
+    t, _ = crossing_time(plan, line)
     assert t >= now + 60.0
 
-
-def test_a_lead_driving_off_ahead_exempts_no_boundary_within_its_forecast_from_the_floor(mpc):
-    """Rolling at 1.2 m/s at 100 m, 12 m behind a lead that drives off at 1.5 m/s² (forecast
-    for 10 s, then held): a drive at the floor keeps the safe gap to it (``floor_blocked`` is
-    False), so the boundaries the ego reaches within the forecast are free: the sweep, timing a
-    green 60 s away at the signal at 300 m, has no state below the floor there; only boundaries beyond
-    the forecast keep the lead's reach (the held forecast does not say where the lead will
-    stop). A lead forecast to stop holds the ego below the floor: its reach stands."""
-    rules = mpc.standing
-    t = np.arange(1, 101) * 0.1
-    leaving = LeadForecast(position_m=112.0, speed_mps=4.5, pred_speed_mps=np.clip(4.5 + 1.5 * t, 0.0, 14.0))
-    stopping = LeadForecast(position_m=112.0, speed_mps=4.5, pred_speed_mps=np.clip(4.5 - 1.5 * t, 0.0, 14.0))
-    now, x0, v0 = 50.0, 100.0, 1.2
-    sig = SignalInfo(300.0, ((now + 60.0, now + 90.0),))
-    horizon = 100 * 0.1
-    for lead, blocked in ((leaving, False), (stopping, True)):
-        b = mpc.build(now, x0, v0, 0.55, [sig], lead, ())
-        bp, glob = b.problem.boundary_position_m, b.k_global
-        lead_at = (b.lead_time_s - now, b.lead_position_m)
-        assert rules.floor_blocked(bp[0], v0, *lead_at) is blocked
-        reach = rules.free_boundaries(bp, glob, lead, end_fixed=False, lead_at=lead_at, v0_mps=v0)
-        told = rules.free_boundaries(bp, glob, lead, end_fixed=False, lead_at=lead_at, v0_mps=v0,
-                                     forecast_s=horizon)
-        assert np.all(reach <= told)  # the forecast only ever frees boundaries
-        if blocked:
-            assert np.array_equal(reach, told)
-        else:
-            freed = told & ~reach
-            assert freed.any() and np.all(bp[freed] < 300.0)
-    # the sweep itself: no state below the floor (standing or crawling) on the freed boundaries
-    # (before, every speed was reachable there)
-    b = mpc.build(now, x0, v0, 0.55, [sig], leaving, ())
-    _, sol, _ = mpc.solve_built(b)
-    J = np.asarray(sol.J)
-    bp = b.problem.boundary_position_m
-    crawl = mpc.lt.grids.v_grid < rules.floor_mps - 1e-9
-    near = np.nonzero((bp > x0 + 5.0) & (bp < x0 + 60.0))[0]
-    assert len(near) and crawl.any()
-    for j in near:
-        assert not np.isfinite(J[j][crawl]).any()
-        assert np.isfinite(J[j][~crawl]).any()
-
-
-def test_when_the_boundaries_the_forecast_frees_leave_no_plan_the_leads_reach_exempts_them_again(mpc, monkeypatch):
-    """The floor on the boundaries the lead's forecast freed leaves no plan (a lead forecast to
-    move off its queue later than the ego would pass them at the floor): the planner solves
-    again with the lead's reach exempting them, and drops the floor only when that leaves no
-    plan either — one weaker floor at a time, not straight to none."""
-    t = np.arange(1, 101) * 0.1
-    leaving = LeadForecast(position_m=140.0, speed_mps=4.5, pred_speed_mps=np.clip(4.5 + 0.5 * t, 0.0, 14.0))
-    now, x0, v0 = 50.0, 100.0, 1.2
-    sig = SignalInfo(300.0, ((now + 60.0, now + 90.0),))
-    assert mpc.build(now, x0, v0, 0.55, [sig], leaving, ()).forecast_freed
-    reach = mpc.build(now, x0, v0, 0.55, [sig], leaving, (), trust_forecast=False)
-    assert reach.floored and not reach.forecast_freed
-    real = Planner.solve_built
-
-    def failing(reach_ok: bool, tried: list):
-        """``solve_built`` that finds no plan on a forecast-freed floor (and, unless
-        ``reach_ok``, on any floor), recording (floored, forecast_freed) of each build."""
-        def solve_built(self, built):
-            floored = bool(built.floored)
-            tried.append((floored, bool(built.forecast_freed)))
-            b, sol, ro = real(self, built)
-            if built.forecast_freed or (floored and not reach_ok):
-                ro = types.SimpleNamespace(**{**vars(ro), "feasible": np.array([True, False])})
-            return b, sol, ro
-        return solve_built
-
-    for reach_ok, expect in ((True, [(True, True), (True, False)]),
-                             (False, [(True, True), (True, False), (False, False)])):
-        tried: list = []
-        monkeypatch.setattr(Planner, "solve_built", failing(reach_ok, tried))
-        r = mpc.plan(now, x0, v0, 0.55, [sig], leaving)
-        assert r.mode is PlanMode.DP
-        assert tried[:len(expect)] == expect
-        monkeypatch.setattr(Planner, "solve_built", real)

@@ -11,6 +11,23 @@ import numpy as np
 from ecotai.kernels.problems import ShortTermProblem
 
 
+@dataclass(frozen=True)
+class BuildOptions:
+    """The ``Planner.build`` options a problem was built with, so that a retry in another
+    time frame (``PlannerSettings.time_alignment``) rebuilds the same problem."""
+
+    floor: bool = True
+    """``PlannerSettings.free_min_speed_mps`` applied on the free boundaries."""
+    trust_forecast: bool = True
+    """The boundaries the lead's forecast keeps clear are free as well."""
+    sailing: bool = False
+    """The ego sails now (the first stage's restart transition)."""
+
+    def as_kwargs(self) -> dict[str, bool]:
+        """The options as ``Planner.build`` keywords."""
+        return dataclasses.asdict(self)
+
+
 @dataclass(frozen=True, eq=False)
 class BuiltProblem:
     """A short-term problem and how its horizon maps onto the route and absolute time."""
@@ -44,8 +61,8 @@ class BuiltProblem:
     time_shift_s: np.ndarray | None = None
     """Offset of each boundary's time grid, the problem's times being in those frames
     (``PlannerSettings.time_alignment``; None: not aligned) [s]."""
-    flags: dict = dataclasses.field(default_factory=dict)
-    """The ``build`` options it was built with (floor, trust_forecast, sailing)."""
+    options: BuildOptions = BuildOptions()
+    """The ``build`` options it was built with."""
 
     def true_window_end(self) -> np.ndarray:
         """The true window ends [N+1, W] in horizon time of an unaligned problem [s]."""

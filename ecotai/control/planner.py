@@ -31,7 +31,7 @@ from ecotai.control.alignment import (
     shifted_stage_dt,
     shifted_windows,
 )
-from ecotai.control.built import BuiltProblem
+from ecotai.control.built import BuildOptions, BuiltProblem
 from ecotai.control.diagnosis import why_infeasible
 from ecotai.control.first_stage import FirstStage
 from ecotai.control.forecast import LeadForecast, SignalInfo
@@ -274,7 +274,7 @@ class Planner:
                             blocked=blocked, lead_time_s=lt_abs, lead_position_m=lp,
                             exact_window_end=wen_exact, floored=bool(free.any() or np.isinf(wait[0])),
                             forecast_freed=freed, time_shift_s=shift,
-                            flags=dict(floor=floor, trust_forecast=trust_forecast, sailing=sailing))
+                            options=BuildOptions(floor=floor, trust_forecast=trust_forecast, sailing=sailing))
 
     def _closed_signal_at(self, k: int, t_s: float, signals: list[SignalInfo]) -> bool:
         """Route boundary ``k`` is the set-back boundary of a signal in range that is not green
@@ -426,7 +426,8 @@ class Planner:
                                                       ro.time_s + ro.wait_s, lambda: fastest_of(built))):
             # the integer grid rounded a green away (or every plan): the aligned frame keeps
             # the fastest drive exact; the cheaper true rollout is the plan
-            b = self.build(now_s, x_m, v_mps, soc, signals, lead, served_stops, aligned=True, **built.flags)
+            b = self.build(now_s, x_m, v_mps, soc, signals, lead, served_stops, aligned=True,
+                           **built.options.as_kwargs())
             if isinstance(b, BuiltProblem):
                 b, s2, r2 = self.solve_built(b)
                 if r2.feasible[-1] and (not ro.feasible[-1] or plan_cost(b.problem, r2) < plan_cost(built.problem, ro)):
