@@ -437,8 +437,9 @@ def test_in_the_dilemma_zone_the_plan_enters_on_the_yellow(mpc):
     t, _ = crossing_time(plan, line)
     assert now + 3.1 - MS.green_end_margin_s < t <= now + 7.1 - MS.green_end_margin_s
     assert mpc.plan(now, 257.0, 14.8, 0.55, [SignalInfo(300.0, green)], None).mode is PlanMode.INFEASIBLE
-    # 60 m out at 10 m/s the ego stops comfortably: the yellow is not entered
-    plan = dp(mpc.plan(now, 240.0, 10.0, 0.55, [SignalInfo(300.0, green, legal)], None))
+    # 68 m out at 10 m/s the ego stops comfortably and cannot reach the line within
+    # ``yellow_entry_s`` of the yellow: it waits for the next green
+    plan = dp(mpc.plan(now, 230.0, 10.0, 0.55, [SignalInfo(300.0, green, legal)], None))
     t, _ = crossing_time(plan, line)
     assert t >= now + 60.0
 

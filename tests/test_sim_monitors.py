@@ -43,6 +43,7 @@ def test_green_and_yellow_crossings_are_legal(scen):
         mon = SafetyMonitor(scen)
         _drive(mon, t, x, np.full_like(t, 10.0))
         assert mon.count("red_light") == 0, cross_t
+        assert mon.yellow_entries == (1 if signal_state(sig, cross_t) == "Y" else 0), cross_t
 
 
 def test_stop_sign_rolling_vs_full_stop(scen):

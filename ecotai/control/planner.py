@@ -400,6 +400,7 @@ class Planner:
         """Build, solve and roll out (``sailing``: the ego sails now, see ``build``; ``previous``:
         the last plan's trajectory, whose green crossings are kept, ``SignalWindows.committed``)."""
         t0 = time.perf_counter()
+        signals = [self.windows.into_yellow(s) for s in signals]
         signals = [self.windows.committed(s, x_m, v_mps, now_s, self._planned_crossing(previous, s))
                    for s in signals]
         built = self.build(now_s, x_m, v_mps, soc, signals, lead, served_stops, sailing=sailing)

@@ -61,6 +61,15 @@ class PlannerSettings:
     plan (the same as the start margin); the yellow that follows (3-5 s) is legal to enter
     and covers a larger tracking error. A larger margin gives up greens the human driver
     makes, each costing a whole red."""
+    yellow_entry_s: float = param(2.0, "s", low=0.0, high=10.0)
+    """A plan may cross a signal up to this long into the yellow that follows a green (never
+    past the yellow's end; ``green_end_margin_s`` is kept before this later end) [s]. Why:
+    entering on the yellow is legal, and the human driver the eco car is judged against does
+    it; with greens only, a green the human makes in its last second or on the yellow was a
+    whole red for the eco car (its cruise is slower than the limit while the signal is still
+    out of V2I range). Half the usual 4 s yellow keeps the plant's lag behind the plan, and
+    the all-red after it, as clearance before the cross traffic. 0: greens only (the yellow
+    is then entered only in the dilemma zone, ``SignalWindows.committed``)."""
     time_alignment: str = param("retry", choices=("off", "retry", "always"))
     """Where the time grid's nodes sit (``ecotai.control.alignment``). The sweep treats a time
     node next to an infeasible one as infeasible, so next to a green's end every stage rounds

@@ -1,6 +1,8 @@
 """The signals as the short-term problem sees them: the windows a plan may cross in, where
 they sit on the horizon, and the time grid they need.
 
+- ``into_yellow``: a signal's green windows, each ending ``PlannerSettings.yellow_entry_s``
+  into the yellow after it;
 - ``committed``: a signal's green windows, with the legal window (green and the yellow after
   it) in the dilemma zone, where the ego can no longer stop comfortably;
 - ``horizon``: the green windows [N+1, W] in horizon time at each signal's set-back boundary,
@@ -83,6 +85,18 @@ class SignalWindows:
             need = max(need, t + self.drive_time_s(x_m + length_m - x, v_limit_mps) + ms.time_slack_s)
         span = min(max(need, ms.horizon_time_s), ms.max_horizon_time_s)
         return math.ceil(span / ms.dt_grid_s - 1e-9) * ms.dt_grid_s
+
+    def into_yellow(self, sig: SignalInfo) -> SignalInfo:
+        """``sig`` with each green window that a legal window (green and its yellow) continues
+        ending ``PlannerSettings.yellow_entry_s`` later, at most at the legal window's end."""
+        dy = self.mpc.yellow_entry_s
+        if dy <= 0 or not sig.legal_windows:
+            return sig
+        ext = []
+        for a, b in sig.green_windows:
+            ends = [lb for la, lb in sig.legal_windows if la <= b <= lb]
+            ext.append((a, min(b + dy, max(ends))) if ends else (a, b))
+        return dataclasses.replace(sig, green_windows=tuple(ext))
 
     def committed(self, sig: SignalInfo, x_m: float, v_mps: float, now_s: float,
                   planned_cross_s: float | None = None) -> SignalInfo:

@@ -390,7 +390,7 @@ def _summary(scen, controller, dep, trip, st0, st, ego_start, info, mon, lead_mo
         "soc_start": float(st0.soc) if st0 else None, "soc_end": float(st.soc) if st else None,
         "speed_end_mps": float(st.speed_mps) if st else None,
         "collisions": mon.count("collision"), "red_light_violations": mon.count("red_light"),
-        "stop_sign_violations": mon.count("stop_sign"),
+        "stop_sign_violations": mon.count("stop_sign"), "yellow_entries": mon.yellow_entries,
         "min_gap_m": _fin(mon.min_gap_m), "min_time_headway_s": _fin(mon.min_time_headway_s),
         "fallbacks": info["fallbacks"], "control_steps": len(solve),
         "mean_solve_ms": float(solve.mean()) if len(solve) else None,

@@ -50,6 +50,8 @@ class SafetyMonitor:
     events: list[Event] = field(default_factory=list)
     satisfied_stops: set[str] = field(default_factory=set)
     """Stop signs at which the vehicle has come to a full stop within the zone."""
+    yellow_entries: int = 0
+    """Signal stop lines crossed on the yellow (legal; counted, not an event)."""
     min_gap_m: float = math.inf
     min_time_headway_s: float = math.inf
     _active_contacts: set[tuple[str, str]] = field(default_factory=set)
@@ -83,9 +85,13 @@ class SafetyMonitor:
                                  self.vehicle))
         for sig in sc.signals:
             line = self._line(sig.id, sig.position_m)
-            if prev_front_m < line <= front_m and spat.signal_state(sig, t_prev_s) == "R":
-                new.append(Event(t_s, front_m, "red_light",
-                                 f"{self.vehicle} ran the red light at {sig.id} ({line:.1f} m)", self.vehicle))
+            if prev_front_m < line <= front_m:
+                state = spat.signal_state(sig, t_prev_s)
+                if state == "R":
+                    new.append(Event(t_s, front_m, "red_light",
+                                     f"{self.vehicle} ran the red light at {sig.id} ({line:.1f} m)", self.vehicle))
+                elif state == "Y":
+                    self.yellow_entries += 1
         now: set[tuple[str, str]] = set()
         if gap_m is not None:
             self.min_gap_m = min(self.min_gap_m, gap_m)
