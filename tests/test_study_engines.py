@@ -100,3 +100,53 @@ def test_local_workers_keep_stdout_clean_for_json():
             "import os; os.write(1, b'fd')")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0 and r.stdout == "" and "py" in r.stderr and "fd" in r.stderr
+
+
+def _alive(pid: int) -> bool:
+    """The process runs (an exited one not yet reaped by its new parent counts as gone)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    try:
+        status = open(f"/proc/{pid}/status").read()
+    except OSError:
+        return True
+    return "State:\tZ" not in status
+
+
+def test_a_worker_exits_when_its_study_process_is_killed(tmp_path):
+    """The study process is killed alone (SIGKILL, not its group): its worker, busy with a
+    long task, exits within a few seconds instead of running on."""
+    pid_file = tmp_path / "worker.pid"
+    code = ("import multiprocessing as mp, os, time\n"
+            "from concurrent.futures import ProcessPoolExecutor\n"
+            "from ecotai.study.engines import _worker_init\n"
+            "def busy(path):\n"
+            "    open(path, 'w').write(str(os.getpid()))\n"
+            "    time.sleep(120)\n"
+            "if __name__ == '__main__':\n"
+            "    with ProcessPoolExecutor(1, mp_context=mp.get_context('spawn'), initializer=_worker_init) as ex:\n"
+            f"        ex.submit(busy, {str(pid_file)!r}).result()\n")
+    script = tmp_path / "study_like.py"
+    script.write_text(code)
+    proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        t0 = time.monotonic()
+        while not pid_file.exists() or not pid_file.read_text():
+            assert time.monotonic() - t0 < 60, "the worker never started"
+            time.sleep(0.1)
+        worker = int(pid_file.read_text())
+        os.kill(worker, 0)  # running
+    finally:
+        proc.kill()
+        proc.wait()
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < 15:
+        if not _alive(worker):
+            break
+        time.sleep(0.2)
+    else:
+        os.kill(worker, signal.SIGKILL)
+        pytest.fail("the worker outlived its study process by 15 s")
+

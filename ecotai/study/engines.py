@@ -36,13 +36,29 @@ def _order(trips: list[Trip]) -> list[Trip]:
     return sorted(trips, key=lambda t: (first[(t.scenario, t.driver, t.seed, t.departure)], t.controller != "eco"))
 
 
+PARENT_POLL_S = 1.0
+"""How often a local worker checks that the study process still runs [s]."""
+
+
 def _worker_init() -> None:
-    """A local worker's stdout goes to stderr (Taichi and libsumo print there), keeping ``--json`` clean."""
+    """A local worker's stdout goes to stderr (Taichi and libsumo print there), keeping ``--json``
+    clean; and the worker exits within ``PARENT_POLL_S`` once the study process is gone. Why:
+    a study killed by a signal that reaches only its own process (``kill``, SIGTERM) left its
+    workers running, each finishing its trip at full CPU with no one to take the result."""
     import sys
 
     sys.stdout.flush()
     os.dup2(2, 1)
     sys.stdout = sys.stderr
+    parent = os.getppid()
+
+    def watch() -> None:
+        while True:
+            if os.getppid() != parent:
+                os._exit(1)
+            threading.Event().wait(PARENT_POLL_S)
+
+    threading.Thread(target=watch, name="parent-watch", daemon=True).start()
 
 
 def run_local(trips: Iterable[Trip], settings_hash: str, version: str, jobs: int = 1) -> Iterator[dict]:
