@@ -72,3 +72,18 @@ def test_an_entry_too_short_for_the_line_waits_for_the_next_green(mpc):
 def test_a_bad_entry_is_named():
     with pytest.raises(ConfigError, match="yellow_entry_s"):
         load_dataclass(PlannerSettings, {"yellow_entry_s": -1.0}, source="t.toml")
+
+
+def test_a_committed_crossing_keeps_its_margin_only_within_the_yellow(mpc):
+    """A plan committed to a crossing gets the end margin back, but never past the yellow's end:
+    with a 2 s yellow the 2 s entry already reaches it, and the release adds nothing."""
+    w = _windows(mpc, 2.0)
+    short = SignalInfo(300.0, ((0.0, 30.0),), ((0.0, 32.0),))
+    got = w.committed(w.into_yellow(short), 0.0, 10.0, 20.0, planned_cross_s=31.9)
+    assert got.green_windows == ((0.0, 32.0),)
+    usual = SignalInfo(300.0, ((0.0, 30.0),), ((0.0, 34.0),))
+    got = w.committed(w.into_yellow(usual), 0.0, 10.0, 20.0, planned_cross_s=31.9)
+    assert got.green_windows == ((0.0, 32.0 + MS.green_end_margin_s),)
+    # without a reported yellow the whole margin is released, as before the yellow entry
+    bare = SignalInfo(300.0, ((0.0, 30.0),))
+    assert w.committed(bare, 0.0, 10.0, 20.0, planned_cross_s=29.8).green_windows == ((0.0, 30.5),)

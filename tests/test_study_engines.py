@@ -137,7 +137,8 @@ def test_a_worker_exits_when_its_study_process_is_killed(tmp_path):
             assert time.monotonic() - t0 < 60, "the worker never started"
             time.sleep(0.1)
         worker = int(pid_file.read_text())
-        os.kill(worker, 0)  # running
+        time.sleep(1.5)  # longer than the watch's poll: the worker stays while its parent runs
+        assert _alive(worker)
     finally:
         proc.kill()
         proc.wait()

@@ -30,6 +30,13 @@ def drive_time_s(length_m: float, v_mps: float, accel_mps2: float, decel_mps2: f
     return length_m / v_mps + v_mps / (2 * accel_mps2) + v_mps / (2 * decel_mps2)
 
 
+def _legal_end(sig: SignalInfo, t_s: float) -> float | None:
+    """End of the legal window (green and its yellow) that holds ``t_s``, None where the SPaT
+    reports none there [s]."""
+    ends = [lb for la, lb in sig.legal_windows if la <= t_s <= lb]
+    return max(ends) if ends else None
+
+
 class SignalWindows:
     """Green windows and the time grid of the short-term problems on one route grid
     (``dv_mps``: the velocity grid's step, the least speed a drive time is taken at)."""
@@ -94,8 +101,8 @@ class SignalWindows:
             return sig
         ext = []
         for a, b in sig.green_windows:
-            ends = [lb for la, lb in sig.legal_windows if la <= b <= lb]
-            ext.append((a, min(b + dy, max(ends))) if ends else (a, b))
+            end = _legal_end(sig, b)
+            ext.append((a, b if end is None else min(b + dy, end)))
         return dataclasses.replace(sig, green_windows=tuple(ext))
 
     def committed(self, sig: SignalInfo, x_m: float, v_mps: float, now_s: float,
@@ -110,16 +117,20 @@ class SignalWindows:
         drove through on the yellow.
 
         ``planned_cross_s``: when the previous plan crossed the set-back line then, inside a green
-        window, that window ends ``green_end_margin_s`` later (the margin is taken off again in
-        ``horizon``, so the plan may cross up to the green's true end; the yellow follows).
+        window, that window ends ``green_end_margin_s`` later, never past the yellow's end (the
+        margin is taken off again in ``horizon``, so the plan may cross up to the window's end).
         Why: the margin is there for the plant's lag behind the plan; once a plan crosses in a
         green, the lag it was kept for must not take that green away at the next re-plan (a
         plan 0.1 s inside the margin, 270 m out, fell 0.15 s behind in one period and the ego
         waited out a whole red)."""
         if planned_cross_s is not None:
-            ext = tuple((a, b + self.mpc.green_end_margin_s) if a <= planned_cross_s <= b else (a, b)
-                        for a, b in sig.green_windows)
-            sig = dataclasses.replace(sig, green_windows=ext)
+            m, ext = self.mpc.green_end_margin_s, []
+            for a, b in sig.green_windows:
+                end = _legal_end(sig, b)
+                if a <= planned_cross_s <= b:
+                    b = b + m if end is None else min(b + m, end)
+                ext.append((a, b))
+            sig = dataclasses.replace(sig, green_windows=tuple(ext))
         d = sig.position_m - self.settings.stop_setback_m - x_m
         v = max(v_mps, 0.0)
         limit = self.settings.decel_max_mps2 * self.mpc.first_stage_slack
