@@ -251,3 +251,25 @@ def test_when_the_boundaries_the_forecast_frees_leave_no_plan_the_leads_reach_ex
         assert r.mode is PlanMode.DP
         assert tried[:len(expect)] == expect
         monkeypatch.setattr(Planner, "solve_built", real)
+
+
+def test_no_stand_at_a_green_line_just_after_a_slow_start():
+    """A light's set-back line 3 m past the boundary the ego starts from at 2 m/s (under the
+    floor): the launch margin leaves that line's speed free (the floor could not be reached
+    in 3 m), which also allowed a stand there; the DP, with a long red further on, planned
+    to stop at the green line and wait through it. A green reached in its green explains no
+    stand: the wait there is closed; a red line keeps it."""
+    route = RouteData(length_m=600.0, segments=((0.0, 600.0, 14.0, 0.0),), stop_signs_m=(590.0,),
+                      signals_m=(295.0,))
+    model = vehicle_stage_model(VEH)
+    lt = plan_longterm(route, model, PS, 0.55, vehicle_soc_bounds(VEH), vehicle_bsg_limits_nm(VEH),
+                       solver=kref.solve_longterm)
+    planner = Planner(lt, model, vehicle_standstill_model(VEH), PS, MS, GAP)
+    line = 295.0 - PS.stop_setback_m
+    for v0 in (1.0, 2.0, 3.0):
+        green = planner.build(100.0, 289.9, v0, 0.55, [SignalInfo(295.0, ((0.0, 1000.0),))], None, ())
+        red = planner.build(100.0, 289.9, v0, 0.55, [SignalInfo(295.0, ((200.0, 260.0),))], None, ())
+        k = int(np.argmin(np.abs(green.problem.boundary_position_m - line)))
+        assert k == 1 and green.problem.boundary_position_m[k] == pytest.approx(line)
+        assert np.isinf(green.problem.wait_cost[k])
+        assert np.isfinite(red.problem.wait_cost[k])

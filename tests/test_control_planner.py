@@ -443,3 +443,22 @@ def test_in_the_dilemma_zone_the_plan_enters_on_the_yellow(mpc):
     t, _ = crossing_time(plan, line)
     assert t >= now + 60.0
 
+
+
+def test_a_horizon_never_ends_on_a_signal_line(mpc):
+    """From 160 m the 14-stage horizon would end on the set-back boundary of the light at 300 m,
+    where no window applies (a window constrains departures; J_LT knows no signals), and the plan
+    reached it at 13 m/s in the red. It takes one stage more: the plan stops at the line and
+    leaves it in the next green. Cut short onto the line by a lead standing past it, the horizon
+    ends one stage before the line instead."""
+    line = 300.0 - PS.stop_setback_m
+    sig = SignalInfo(300.0, ((100.0, 101.0), (160.0, 190.0)))
+    plan = dp(mpc.plan(100.0, 160.0, 10.0, 0.55, [sig], None))
+    assert plan.position_m[-1] > line
+    depart, speed = crossing_time(plan, line)
+    assert speed == pytest.approx(0.0) and depart >= 160.0 + MS.green_start_margin_s - 1e-6
+    lead = LeadForecast(position_m=line + GAP.d0_m + MS.gap_margin_m + 0.5 + 4.0, speed_mps=0.0,
+                        pred_speed_mps=np.zeros(200))
+    built = mpc.build(100.0, 160.0, 10.0, 0.55, [sig], lead, ())
+    assert built.problem.boundary_position_m[-1] < line
+    assert dp(mpc.plan(100.0, 160.0, 10.0, 0.55, [sig], lead)).position_m[-1] < line

@@ -162,6 +162,12 @@ class Planner:
         v0 = 0.0 if standing else v_mps
         i0 = int(np.clip(round(v0 / g.dv), 0, nv - 1))
         kN = min(k_first + ms.horizon_stages - (0 if starts_at_boundary else 1), Ng)
+        # A green window constrains the departure from its signal's set-back boundary, and the
+        # horizon's last boundary has none (J_LT knows no signals): a plan ending on a line
+        # could arrive there at speed in the red. The horizon takes one stage more instead.
+        lines = self._signal_lines(signals)
+        if kN in lines and kN < Ng and kN + 1 not in lines and kN + 1 not in served_stops:
+            kN += 1
         kN_nominal = kN
         k_lo = max(k_first - 1, 0)
         t_grid = self.t_grid(self.windows.time_span_s(signals, now_s, x_m, pos[kN] - x_m,
@@ -182,6 +188,8 @@ class Planner:
             kN = min(kN, int(np.searchsorted(pos, reach, side="right") - 1))
         if kN in served_stops and kN > k_first:
             kN -= 1  # J_LT at a stop line admits only v = 0; end the horizon before a served one
+        if kN in lines and kN - 1 >= k_first + (1 if starts_at_boundary else 0):
+            kN -= 1  # cut short onto a line: end before it (like a signal beyond the horizon)
         if kN < k_first + (1 if starts_at_boundary else 0):
             return PlanMode.KINEMATIC_STOP
         gk = np.arange(k_first, kN + 1)  # global boundaries in the horizon (after the first)
@@ -205,6 +213,7 @@ class Planner:
         cost_row = self._slack_priced(cost_row, first_len, v0)
         t = lt.tables
         free, freed = np.zeros(N + 1, bool), False
+        on_green = np.zeros(N + 1, bool)
         if floor:
             on_green = self.standing.green_on_arrival(bpos, glob, signals, now_s, x_m, v_mps)
 
@@ -257,7 +266,9 @@ class Planner:
         soc0 = float(np.clip(soc, g.soc_grid[0], g.soc_grid[-1]))
         # waiting: nowhere free, and not at the start when the ego stands where nothing explains it
         wait = np.full(N + 1, (self._wait_blocked if blocked else self.wait_cost) + self._wait_price(int(glob[-1]), soc0))
-        wait[free] = np.inf
+        # a green line the ego reaches in its green explains no stand there, also where the
+        # launch and stop margins leave its speed free (``StandingRules.free_boundaries``)
+        wait[free | on_green] = np.inf
         if floor and v0 == 0.0 and self.standing.free_start(
                 x_m, now_s, signals, lead, served_stops, lead_at=None if lead is None else (lt_abs - now_s, lp)):
             wait[0] = np.inf
@@ -275,6 +286,11 @@ class Planner:
                             exact_window_end=wen_exact, floored=bool(free.any() or np.isinf(wait[0])),
                             forecast_freed=freed, time_shift_s=shift,
                             options=BuildOptions(floor=floor, trust_forecast=trust_forecast, sailing=sailing))
+
+    def _signal_lines(self, signals: list[SignalInfo]) -> set[int]:
+        """Route boundaries that are the set-back boundary of a signal in range."""
+        rg = self.lt.route_grid
+        return {boundary_of(rg, s.position_m - self.settings.stop_setback_m) for s in signals} - {None}
 
     def _closed_signal_at(self, k: int, t_s: float, signals: list[SignalInfo]) -> bool:
         """Route boundary ``k`` is the set-back boundary of a signal in range that is not green
