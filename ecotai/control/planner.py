@@ -39,7 +39,7 @@ from ecotai.control.plan import PlanMode, PlanResult, Trajectory
 from ecotai.control.planner_settings import PlannerSettings
 from ecotai.control.safety import GapParams
 from ecotai.control.standing import StandingRules, boundary_of
-from ecotai.control.stops import crept_to_closed_line, lead_standing_now, stop_point_m
+from ecotai.control.stops import KinematicStop, crept_to_closed_line, lead_standing_now
 from ecotai.control.thresholds import Thresholds
 from ecotai.control.windows import SignalWindows
 from ecotai.kernels.problems import ShortTermProblem
@@ -75,6 +75,7 @@ class Planner:
         wb = planner.blocked_time_weight
         t, g = plan.tables, plan.grids
         self.standing = StandingRules(plan, settings, planner, gap)
+        self.kinematic = KinematicStop(plan.route_grid, settings, planner, gap, self.th)
         j = np.arange(len(g.v_grid))[:, None] + g.offset_min + np.arange(g.no)[None, :]
         into = self.standing.unfree_speed[np.clip(j, 0, len(g.v_grid) - 1)][None, :, :, None]
         self._cost = t.stage_cost
@@ -372,43 +373,6 @@ class Planner:
         init_backend(self.mpc.backend, precision=self.mpc.precision)
         return solve_shortterm(prob, start=start)
 
-    def _kinematic_stop(self, now_s: float, x_m: float, v_mps: float, soc: float,
-                        signals: list[SignalInfo], lead: LeadForecast | None, served_stops: tuple[int, ...],
-                        build_s: float) -> PlanResult:
-        """Stand still, or brake at a constant rate to stop ``d0 + gap_margin`` behind the
-        standing lead or before the closed line (the spatial grid cannot place a stop between
-        its boundaries). INFEASIBLE when that needs more than the first stage's comfort
-        deceleration (the supervisor brakes then)."""
-        ms, period = self.mpc, self.mpc.control_period_s
-        if v_mps < self.th.ego_standing_mps:
-            pos, tt, speed = np.array([x_m, x_m]), np.array([now_s, now_s + period]), np.zeros(2)
-        else:
-            rg = self.lt.route_grid
-            unserved = [float(rg.boundary_position_m[k]) for k in rg.stop_boundaries if k not in served_stops]
-            stop = stop_point_m(x_m, v_mps, now_s, lead, signals, unserved, self.gap.d0_m + ms.gap_margin_m,
-                                self.settings.stop_setback_m, self.th.crept_stop_m)
-            d = stop - x_m
-            decel = v_mps * v_mps / (2 * d) if d > 0 else math.inf
-            if not decel <= self.settings.decel_max_mps2 * ms.first_stage_slack:
-                return PlanResult(PlanMode.INFEASIBLE, build_ms=build_s * 1e3,
-                                  reason=f"a stop {d:.1f} m ahead needs {decel:.1f} m/s^2")
-            pos, tt = np.array([x_m, x_m + max(d, 0.0)]), np.array([now_s, now_s + 2 * d / v_mps])
-            speed = np.array([v_mps, 0.0])
-        traj = Trajectory(position_m=pos, time_s=tt, depart_s=tt + np.array([0.0, period]), speed_mps=speed,
-                          soc=np.array([soc, soc]), bsg_torque_nm=None)
-        return PlanResult(PlanMode.KINEMATIC_STOP, traj, build_ms=build_s * 1e3)
-
-    def _stands_behind(self, x_m: float, v_mps: float, lead: LeadForecast | None) -> bool:
-        """Within one stage (plus d0 + margin) of the lead while the ego or the measured lead
-        stands: if the DP then has no plan, the kinematic stop (stand one more period, or brake
-        at a constant rate to d0 + margin behind the lead's present position) is one — safe
-        whatever the lead does next. The grid snaps the ego onto a boundary ahead, which can
-        lie inside the safe gap to a lead that waits at a red but is forecast to move."""
-        if lead is None or (v_mps >= self.th.ego_standing_mps and lead.speed_mps >= self.th.lead_standing_mps):
-            return False
-        near = self.gap.d0_m + self.mpc.gap_margin_m + self.settings.dd_m + self.mpc.min_first_stage_m
-        return lead.position_m - x_m < near
-
     def plan(self, now_s: float, x_m: float, v_mps: float, soc: float,
              signals: list[SignalInfo], lead: LeadForecast | None,
              served_stops: tuple[int, ...] = (), sailing: bool = False,
@@ -423,7 +387,7 @@ class Planner:
         if built is PlanMode.END:
             return PlanResult(PlanMode.END)
         if built is PlanMode.KINEMATIC_STOP:
-            return self._kinematic_stop(now_s, x_m, v_mps, soc, signals, lead, served_stops,
+            return self.kinematic.plan(now_s, x_m, v_mps, soc, signals, lead, served_stops,
                                         time.perf_counter() - t0)
         t1 = time.perf_counter()
         built, sol, ro = self.solve_built(built)
@@ -451,8 +415,8 @@ class Planner:
                     built, sol, ro = b, s2, r2
         t2 = time.perf_counter()
         reason = None
-        if not ro.feasible[-1] and self._stands_behind(x_m, v_mps, lead):
-            return self._kinematic_stop(now_s, x_m, v_mps, soc, signals, lead, served_stops,
+        if not ro.feasible[-1] and self.kinematic.stands_behind(x_m, v_mps, lead):
+            return self.kinematic.plan(now_s, x_m, v_mps, soc, signals, lead, served_stops,
                                         time.perf_counter() - t0)
         if not ro.feasible[-1] and lead is not None:
             # the forecast left no plan: plan against the lead standing where it is now

@@ -3,7 +3,7 @@
 The short-term DP stops only at route-grid boundaries. When a standing lead
 closer than one stage, or a closed signal whose set-back boundary the ego has
 already crept past, leaves no stage to drive, the planner plans a
-constant-deceleration stop to the point these helpers give. Route positions in
+constant-deceleration stop (``KinematicStop``) to the point these helpers give. Route positions in
 metres, absolute times in seconds.
 """
 
@@ -14,6 +14,7 @@ import math
 import numpy as np
 
 from ecotai.control.forecast import LeadForecast, SignalInfo
+from ecotai.control.plan import PlanMode, PlanResult, Trajectory
 
 
 def crept_to_closed_line(x_m: float, now_s: float, signals: list[SignalInfo], setback_m: float,
@@ -57,3 +58,50 @@ def lead_standing_now(lead: LeadForecast) -> LeadForecast:
     n = max(len(np.asarray(lead.pred_speed_mps)), 1)
     return LeadForecast(position_m=lead.position_m, speed_mps=0.0, pred_speed_mps=np.zeros(n),
                         pred_dt_s=lead.pred_dt_s)
+
+
+class KinematicStop:
+    """The planner's kinematic stop: stand one more period, or brake at a constant rate to
+    ``stop_point_m`` (the spatial grid cannot place a stop between its boundaries)."""
+
+    def __init__(self, route_grid, settings, planner, gap, thresholds):
+        """``route_grid``: the long-term route grid (its stop boundaries); ``settings``:
+        ``ProblemSettings`` (comfort deceleration, set-back, stage length); ``planner``:
+        ``PlannerSettings``; ``gap``: ``GapParams``; ``thresholds``: ``Thresholds``."""
+        self.rg, self.settings, self.mpc, self.gap, self.th = route_grid, settings, planner, gap, thresholds
+
+    def plan(self, now_s: float, x_m: float, v_mps: float, soc: float, signals: list[SignalInfo],
+             lead: LeadForecast | None, served_stops: tuple[int, ...], build_s: float) -> PlanResult:
+        """Stand still, or brake at a constant rate to stop ``d0 + gap_margin`` behind the
+        standing lead or before the closed line. INFEASIBLE when that needs more than the first
+        stage's comfort deceleration (the supervisor brakes then). ``build_s``: the time spent
+        building so far [s]."""
+        ms, period = self.mpc, self.mpc.control_period_s
+        if v_mps < self.th.ego_standing_mps:
+            pos, tt, speed = np.array([x_m, x_m]), np.array([now_s, now_s + period]), np.zeros(2)
+        else:
+            rg = self.rg
+            unserved = [float(rg.boundary_position_m[k]) for k in rg.stop_boundaries if k not in served_stops]
+            stop = stop_point_m(x_m, v_mps, now_s, lead, signals, unserved, self.gap.d0_m + ms.gap_margin_m,
+                                self.settings.stop_setback_m, self.th.crept_stop_m)
+            d = stop - x_m
+            decel = v_mps * v_mps / (2 * d) if d > 0 else math.inf
+            if not decel <= self.settings.decel_max_mps2 * ms.first_stage_slack:
+                return PlanResult(PlanMode.INFEASIBLE, build_ms=build_s * 1e3,
+                                  reason=f"a stop {d:.1f} m ahead needs {decel:.1f} m/s^2")
+            pos, tt = np.array([x_m, x_m + max(d, 0.0)]), np.array([now_s, now_s + 2 * d / v_mps])
+            speed = np.array([v_mps, 0.0])
+        traj = Trajectory(position_m=pos, time_s=tt, depart_s=tt + np.array([0.0, period]), speed_mps=speed,
+                          soc=np.array([soc, soc]), bsg_torque_nm=None)
+        return PlanResult(PlanMode.KINEMATIC_STOP, traj, build_ms=build_s * 1e3)
+
+    def stands_behind(self, x_m: float, v_mps: float, lead: LeadForecast | None) -> bool:
+        """Within one stage (plus d0 + margin) of the lead while the ego or the measured lead
+        stands: if the DP then has no plan, the kinematic stop (stand one more period, or brake
+        at a constant rate to d0 + margin behind the lead's present position) is one — safe
+        whatever the lead does next. The grid snaps the ego onto a boundary ahead, which can
+        lie inside the safe gap to a lead that waits at a red but is forecast to move."""
+        if lead is None or (v_mps >= self.th.ego_standing_mps and lead.speed_mps >= self.th.lead_standing_mps):
+            return False
+        near = self.gap.d0_m + self.mpc.gap_margin_m + self.settings.dd_m + self.mpc.min_first_stage_m
+        return lead.position_m - x_m < near
