@@ -38,7 +38,7 @@ from ecotai.control.forecast import LeadForecast, SignalInfo
 from ecotai.control.plan import PlanMode, PlanResult, Trajectory
 from ecotai.control.planner_settings import PlannerSettings
 from ecotai.control.safety import GapParams
-from ecotai.control.standing import StandingRules, boundary_of
+from ecotai.control.standing import StandingRules, line_boundary
 from ecotai.control.stops import KinematicStop, crept_to_closed_line, lead_standing_now
 from ecotai.control.thresholds import Thresholds
 from ecotai.control.windows import SignalWindows
@@ -291,7 +291,7 @@ class Planner:
     def _signal_lines(self, signals: list[SignalInfo]) -> set[int]:
         """Route boundaries that are the set-back boundary of a signal in range."""
         rg = self.lt.route_grid
-        return {boundary_of(rg, s.position_m - self.settings.stop_setback_m) for s in signals} - {None}
+        return {line_boundary(rg, s, self.settings.stop_setback_m) for s in signals} - {None}
 
     def _closed_signal_at(self, k: int, t_s: float, signals: list[SignalInfo]) -> bool:
         """Route boundary ``k`` is the set-back boundary of a signal in range that is not green
@@ -303,7 +303,7 @@ class Planner:
             return False
         back, margin = self.settings.stop_setback_m, self.mpc.green_end_margin_s
         for sig in signals:
-            if boundary_of(rg, sig.position_m - back) == k:
+            if line_boundary(rg, sig, back) == k:
                 return not sig.green_at(t_s, margin)
         return False
 

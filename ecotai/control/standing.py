@@ -137,7 +137,7 @@ class StandingRules:
         ms, back = self.mpc, self.settings.stop_setback_m
         v = max(v_mps, ms.free_min_speed_mps)
         for sig in signals:
-            kb = boundary_of(self.lt.route_grid, sig.position_m - back)
+            kb = line_boundary(self.lt.route_grid, sig, back)
             loc = np.nonzero(glob == kb)[0] if kb is not None else []
             if len(loc) == 0 or loc[0] == 0:
                 continue
@@ -219,6 +219,12 @@ class StandingRules:
             free[:-1] &= ~before
         free[0] = False
         return free
+
+
+def line_boundary(rg, sig, setback_m: float) -> int | None:
+    """Global boundary index of a signal's set-back line (``setback_m`` before its stop line),
+    None if not on the grid."""
+    return boundary_of(rg, sig.position_m - setback_m)
 
 
 def boundary_of(rg, x_m: float) -> int | None:

@@ -20,7 +20,7 @@ import numpy as np
 
 from ecotai.control.forecast import SignalInfo
 from ecotai.control.planner_settings import PlannerSettings
-from ecotai.control.standing import boundary_of
+from ecotai.control.standing import line_boundary
 from ecotai.problem import ProblemSettings, RouteGrid
 
 
@@ -160,7 +160,7 @@ class SignalWindows:
         ms, rg = self.mpc, self.rg
         wins: dict[int, list[tuple[float, float]]] = {}
         for sig in signals:
-            kb = boundary_of(rg, sig.position_m - self.settings.stop_setback_m)
+            kb = line_boundary(rg, sig, self.settings.stop_setback_m)
             if kb is None:
                 continue
             loc = np.nonzero(glob == kb)[0]
