@@ -15,8 +15,12 @@ do not depend on ``s``. Weights within 1e-6 of 0 or 1 snap to the node
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from .problems import ShortTermProblem
 
 #: Weights closer than this to 0 or 1 snap to the grid node [index units].
 SNAP = 1e-6
@@ -63,7 +67,7 @@ def blend(a: np.ndarray, b: np.ndarray, w) -> np.ndarray:
         return np.where(w > 0, (1.0 - w) * a + w * b, a)
 
 
-def lead_ok_mask(p) -> np.ndarray:
+def lead_ok_mask(p: ShortTermProblem) -> np.ndarray:
     """Gap constraint at every grid node (k, i, t), shape (N+1, nv, nt), bool.
 
     gap = lead_position(t) - boundary_position_m[k] must satisfy
@@ -78,7 +82,7 @@ def lead_ok_mask(p) -> np.ndarray:
     lv = np.asarray(p.lead_speed_mps, dtype=np.float64)
     ts = float(p.lead_t0_s) + float(p.lead_dt_s) * np.arange(lp.size)
     t = np.asarray(p.t_grid, dtype=np.float64)
-    shift = getattr(p, "time_shift_s", None)
+    shift = p.time_shift_s
     t = t[None, :] if shift is None else t[None, :] + np.asarray(shift, np.float64)[:, None]  # (1 | N+1, nt)
     if lp.size == 1:
         pos_t, vl_t = np.full(t.shape, lp[0]), np.full(t.shape, lv[0])

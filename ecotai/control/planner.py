@@ -35,6 +35,7 @@ from ecotai.control.built import BuildOptions, BuiltProblem
 from ecotai.control.diagnosis import why_infeasible
 from ecotai.control.first_stage import FirstStage
 from ecotai.control.forecast import LeadForecast, SignalInfo
+from ecotai.control.horizon import cut_end, nominal_end
 from ecotai.control.plan import PlanMode, PlanResult, Trajectory
 from ecotai.control.planner_settings import PlannerSettings
 from ecotai.control.safety import GapParams
@@ -162,19 +163,16 @@ class Planner:
         k_first = k1
         v0 = 0.0 if standing else v_mps
         i0 = int(np.clip(round(v0 / g.dv), 0, nv - 1))
-        kN = min(k_first + ms.horizon_stages - (0 if starts_at_boundary else 1), Ng)
-        # A green window constrains the departure from its signal's set-back boundary, and the
-        # horizon's last boundary has none (J_LT knows no signals): a plan ending on a line
-        # could arrive there at speed in the red. The horizon takes one stage more instead.
+        # the horizon's extent: ecotai.control.horizon (nominal, then cut by the lead's reach,
+        # a served stop and the signals' lines)
         lines = self._signal_lines(signals)
-        if kN in lines and kN < Ng and kN + 1 not in lines and kN + 1 not in served_stops:
-            kN += 1
-        kN_nominal = kN
+        kN = kN_nominal = nominal_end(k_first, starts_at_boundary, ms.horizon_stages, Ng, lines, served_stops)
         k_lo = max(k_first - 1, 0)
         t_grid = self.t_grid(self.windows.time_span_s(signals, now_s, x_m, pos[kN] - x_m,
                                               float(np.min(rg.limit_cap_mps[k_lo:kN + 1]))))
         lead_kw: dict = {"has_lead": False}
         lt_abs = lp = None
+        k_reach = None
         if lead is not None:
             span, vs, lp, lt_abs = self._lead_arrays(lead, now_s, t_off, t_grid)
             lead_kw = dict(has_lead=True, lead_t0_s=-t_off, lead_dt_s=lead.pred_dt_s,
@@ -186,12 +184,9 @@ class Planner:
             # ego can still arrive within the time grid (behind the lead's final position)
             i_reach = max(0, int((span - ms.reach_slack_s) / lead.pred_dt_s))
             reach = lp[min(i_reach, len(lp) - 1)] - self.gap.d0_m - ms.gap_margin_m - 0.5
-            kN = min(kN, int(np.searchsorted(pos, reach, side="right") - 1))
-        if kN in served_stops and kN > k_first:
-            kN -= 1  # J_LT at a stop line admits only v = 0; end the horizon before a served one
-        if kN in lines and kN - 1 >= k_first + (1 if starts_at_boundary else 0):
-            kN -= 1  # cut short onto a line: end before it (like a signal beyond the horizon)
-        if kN < k_first + (1 if starts_at_boundary else 0):
+            k_reach = int(np.searchsorted(pos, reach, side="right") - 1)
+        kN = cut_end(kN_nominal, k_first, starts_at_boundary, lines, served_stops, k_reach)
+        if kN is None:
             return PlanMode.KINEMATIC_STOP
         gk = np.arange(k_first, kN + 1)  # global boundaries in the horizon (after the first)
         if starts_at_boundary:
