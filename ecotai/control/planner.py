@@ -165,7 +165,7 @@ class Planner:
         i0 = int(np.clip(round(v0 / g.dv), 0, nv - 1))
         # the horizon's extent: ecotai.control.horizon (nominal, then cut by the lead's reach,
         # a served stop and the signals' lines)
-        lines = self._signal_lines(signals)
+        lines = set(self._line_signals(signals))
         kN = kN_nominal = nominal_end(k_first, starts_at_boundary, ms.horizon_stages, Ng, lines, served_stops)
         k_lo = max(k_first - 1, 0)
         t_grid = self.t_grid(self.windows.time_span_s(signals, now_s, x_m, pos[kN] - x_m,
@@ -283,24 +283,25 @@ class Planner:
                             forecast_freed=freed, time_shift_s=shift,
                             options=BuildOptions(floor=floor, trust_forecast=trust_forecast, sailing=sailing))
 
-    def _signal_lines(self, signals: list[SignalInfo]) -> set[int]:
-        """Route boundaries that are the set-back boundary of a signal in range."""
-        rg = self.lt.route_grid
-        return {line_boundary(rg, s, self.settings.stop_setback_m) for s in signals} - {None}
+    def _line_signals(self, signals: list[SignalInfo]) -> dict[int, SignalInfo]:
+        """The signals in range by their set-back boundary (route index; the first signal
+        when two share one; none off the grid)."""
+        rg, out = self.lt.route_grid, {}
+        for sig in signals:
+            k = line_boundary(rg, sig, self.settings.stop_setback_m)
+            if k is not None:
+                out.setdefault(k, sig)
+        return out
 
     def _closed_signal_at(self, k: int, t_s: float, signals: list[SignalInfo]) -> bool:
         """Route boundary ``k`` is the set-back boundary of a signal in range that is not green
         at absolute time ``t_s`` [s] (less the crossing end margin). (An unserved stop sign's
         boundary is not one: the plan through it is held at the line by the supervisor's
         ``stop_approach`` cap, which stops closer to the line.)"""
-        rg = self.lt.route_grid
-        if k not in rg.signal_boundaries:
+        if k not in self.lt.route_grid.signal_boundaries:
             return False
-        back, margin = self.settings.stop_setback_m, self.mpc.green_end_margin_s
-        for sig in signals:
-            if line_boundary(rg, sig, back) == k:
-                return not sig.green_at(t_s, margin)
-        return False
+        sig = self._line_signals(signals).get(k)
+        return sig is not None and not sig.green_at(t_s, self.mpc.green_end_margin_s)
 
     def _slack_priced(self, cost_row: np.ndarray, length_m: float, v0_mps: float) -> np.ndarray:
         """The first stage's row [nv, nu] with ``PlannerSettings.slack_cost`` added to every move
