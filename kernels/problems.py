@@ -260,6 +260,11 @@ class ShortTermProblem(_StagedArrays):
             _check_shape(src, "time_shift_s", sh, (n + 1,), "(N+1,)")
             if not np.all(np.isfinite(sh)):
                 raise ConfigError(src, "time_shift_s", "must be finite")
+            step = float(t[1] - t[0])
+            if np.any(sh < 0.0) or np.any(sh >= step):
+                k = int(np.argmax((sh < 0.0) | (sh >= step)))
+                raise ConfigError(src, "time_shift_s", f"boundary {k}: {sh[k]:g} s is outside the time grid's step",
+                                  f"0 <= shift < {step:g} s")
         if np.any(wc == -math.inf) or not math.isfinite(float(self.wait_dsoc)):
             raise ConfigError(src, "wait_cost/wait_dsoc", "wait_cost must be > -inf and wait_dsoc finite")
         if self.has_lead:

@@ -99,6 +99,11 @@ def test_a_bad_time_shift_is_named():
         _lead_problem(np.zeros(3)).validate()
     with pytest.raises(ConfigError, match="time_shift_s"):
         _lead_problem(np.array([0.0, np.nan, 0.0, 0.0])).validate()
+    # each shift lies in [0, dt) of the time grid (dt = 1 s here)
+    _lead_problem(np.array([0.0, 0.25, 0.5, 0.999])).validate()
+    for bad in (np.array([0.0, -0.1, 0.0, 0.0]), np.array([0.0, 0.0, 1.0, 0.0])):
+        with pytest.raises(ConfigError, match=r"time_shift_s.*boundary \d.*0 <= shift < 1 s"):
+            _lead_problem(bad).validate()
 
 
 # ----------------------------------------------------------------------------- planner

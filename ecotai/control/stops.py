@@ -15,6 +15,10 @@ import numpy as np
 
 from ecotai.control.forecast import LeadForecast, SignalInfo
 from ecotai.control.plan import PlanMode, PlanResult, Trajectory
+from ecotai.control.planner_settings import PlannerSettings
+from ecotai.control.safety import GapParams
+from ecotai.control.thresholds import Thresholds
+from ecotai.problem import ProblemSettings, RouteGrid
 
 
 def crept_to_closed_line(x_m: float, now_s: float, signals: list[SignalInfo], setback_m: float,
@@ -64,10 +68,11 @@ class KinematicStop:
     """The planner's kinematic stop: stand one more period, or brake at a constant rate to
     ``stop_point_m`` (the spatial grid cannot place a stop between its boundaries)."""
 
-    def __init__(self, route_grid, settings, planner, gap, thresholds):
-        """``route_grid``: the long-term route grid (its stop boundaries); ``settings``:
-        ``ProblemSettings`` (comfort deceleration, set-back, stage length); ``planner``:
-        ``PlannerSettings``; ``gap``: ``GapParams``; ``thresholds``: ``Thresholds``."""
+    def __init__(self, route_grid: RouteGrid, settings: ProblemSettings, planner: PlannerSettings,
+                 gap: GapParams, thresholds: Thresholds):
+        """``route_grid``: the long-term route grid (its stop boundaries); ``settings``: the
+        comfort deceleration, set-back and stage length; ``planner``: the control period,
+        gap margin and first-stage settings; ``gap``: d0 and the time gap."""
         self.rg, self.settings, self.mpc, self.gap, self.th = route_grid, settings, planner, gap, thresholds
 
     def plan(self, now_s: float, x_m: float, v_mps: float, soc: float, signals: list[SignalInfo],
