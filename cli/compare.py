@@ -33,7 +33,8 @@ from ecotai.cli.common import echo_json, load_settings_option, parse_int_range, 
 @click.option("--suite-filter", default=None,
               help="With --suite: comma-separated suite names or globs, e.g. 'short_greens,long_cycle_*'.")
 @settings_option
-@click.option("--json", "as_json", is_flag=True, help='Print {"runs": [...], "averages": [...]} as JSON.')
+@click.option("--json", "as_json", is_flag=True,
+              help='Print {"runs": [...], "averages": [...], "targets": {...}} as JSON.')
 def compare(scenario_name: str, departures: str | None, controllers: str | None, driver: str | None,
             jobs: int | None, csv_path: Path | None, plot_dir: Path | None, no_plots: bool, suite: bool,
             suite_filter: str | None, settings_path: Path | None, as_json: bool) -> None:
@@ -43,7 +44,11 @@ def compare(scenario_name: str, departures: str | None, controllers: str | None,
     saving and travel-time change against the baseline [%], SoC at the end,
     minimum gap [m], collisions, red-light and stop-sign violations, fallbacks
     (control periods the safety layer commanded) and the MPC's solve time
-    (median and p95 [ms]). Trips run in parallel worker processes.
+    (median and p95 [ms]). Trips run in parallel worker processes. Below the
+    table: per eco run, how many trips meet every one of issue 14's targets
+    against the baseline trip of the same departure (no violation, gap >= d0,
+    SoC-corrected fuel >= 5 % below at <= +5 % time, comfort_exceed_s 0,
+    creep_time_s <= 2 s, completed; docs/suite.md) and the trips that miss.
 
     With --suite: every suite scenario (or those --suite-filter names), one
     line per scenario and controller with fuel, SoC-corrected fuel and time
@@ -107,18 +112,8 @@ def compare(scenario_name: str, departures: str | None, controllers: str | None,
     csv_path = csv_path or recordings_dir() / f"compare-{scen.name}.csv"
     C.write_csv(rows, avgs, csv_path)
     pngs = [] if no_plots else C.figures(scen, rows, plot_dir or recordings_dir() / f"compare-{scen.name}")
-    clean = [{k: v for k, v in r.items() if not k.startswith("_")} for r in rows]
-    if as_json:
-        echo_json({"runs": clean, "averages": avgs, "csv": str(csv_path), "figures": [str(p) for p in pngs]})
-        return
-    click.echo(f"{scen.name}: departures {', '.join(map(str, deps))}; averages over departures")
-    click.echo(C.table_text(avgs))
-    errors = [r for r in clean if str(r.get("status", "")).startswith("error")]
-    for r in errors:
-        click.echo(f"  {C.label(r['controller'], r.get('predictor'))} departure {r['departure']}: {r['status']}")
-    click.echo(f"CSV: {csv_path}")
-    for p in pngs:
-        click.echo(f"figure: {p}")
+    _emit_targets(rows, avgs, csv_path, as_json, f"{scen.name}: departures {', '.join(map(str, deps))}; "
+                  "averages over departures", C.table_text(avgs), {"figures": [str(p) for p in pngs]})
 
 
 def _with_driver(scen, driver: str | None):
@@ -158,10 +153,36 @@ def _suite(suite_filter: str | None, deps: list[int], runs, driver: str | None, 
     csv_path = csv_path or recordings_dir() / "compare-suite.csv"
     csv_path.parent.mkdir(parents=True, exist_ok=True)
     S.write_suite_csv(table, csv_path)
+    _emit_targets(rows, table, csv_path, as_json, f"suite: {len(scens)} scenarios, departures "
+                  f"{', '.join(map(str, deps))}; means over departures (violations, comfort and creep seconds "
+                  "summed)", S.suite_table_text(table))
+
+
+def _emit_targets(rows: list[dict], table: list[dict], csv_path: Path, as_json: bool, head: str, text: str,
+                  extra: dict | None = None) -> None:
+    """Print the table and the issue-14 target counts (``ecotai.targets``), or all as JSON:
+    each non-baseline run with ``targets_missed`` (a list; None without a baseline to compare
+    with) and ``targets`` per run label."""
+    from ecotai import targets as T
+
+    counts = T.tally(rows)
     if as_json:
-        echo_json({"runs": rows, "averages": table, "csv": str(csv_path)})
+        miss = {id(r): m for r, m in T.with_misses(rows)}
+        runs = [{**{k: v for k, v in r.items() if not k.startswith("_")},
+                 **({"targets_missed": None if miss[id(r)] is None else list(miss[id(r)])} if id(r) in miss else {})}
+                for r in rows]
+        echo_json({"runs": runs, "averages": table, "targets": counts, "csv": str(csv_path), **(extra or {})})
         return
-    click.echo(f"suite: {len(scens)} scenarios, departures {', '.join(map(str, deps))}; "
-               "means over departures (violations, comfort and creep seconds summed)")
-    click.echo(S.suite_table_text(table))
+    click.echo(head)
+    click.echo(text)
+    for line in T.tally_text(counts):
+        click.echo(line)
+    for r in rows:
+        if str(r.get("status", "")).startswith("error"):
+            from ecotai import compare as C
+
+            click.echo(f"  {r.get('scenario', '')} {C.label(r['controller'], r.get('predictor'))} "
+                       f"departure {r['departure']}: {r['status']}")
     click.echo(f"CSV: {csv_path}")
+    for p in (extra or {}).get("figures", []):
+        click.echo(f"figure: {p}")

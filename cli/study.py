@@ -23,7 +23,7 @@ from ecotai.cli.common import echo_json
 @click.option("--resume", is_flag=True, help="Continue the study in --out: skip the trips already done.")
 @click.option("--no-plots", is_flag=True, help="Skip the figures.")
 @click.option("--json", "as_json", is_flag=True,
-              help='Print {"trips_run", "trips_skipped", "trips_failed", "summary": [...]} as JSON.')
+              help='Print {"trips_run", "trips_skipped", "trips_failed", "summary": [...], "targets": {...}} as JSON.')
 def study(study_file: Path, engine: str, address: str | None, jobs: int | None, out_dir: Path | None,
           resume: bool, no_plots: bool, as_json: bool) -> None:
     """Run every trip of a study file and summarise the paired savings.
@@ -36,7 +36,10 @@ def study(study_file: Path, engine: str, address: str | None, jobs: int | None, 
     (OUT/summary.csv, printed, --json) gives per scenario, driver and run the
     mean fuel and travel time and the fuel saving and travel-time change paired
     against the baseline trip with the same coordinates, each with its 95 %
-    Student-t interval, and the same saving on SoC-corrected fuel. Figures:
+    Student-t interval, the same saving on SoC-corrected fuel, and how many
+    trips meet every one of issue 14's targets against the baseline trip with
+    the same coordinates (per run; --json "targets" lists the trips that
+    miss, with the targets they miss). Figures:
     OUT/saving_distribution.png, OUT/fuel_vs_time.png.
 
     \b
@@ -78,13 +81,18 @@ def study(study_file: Path, engine: str, address: str | None, jobs: int | None, 
                         figures=not no_plots)
     finally:
         bar.close()
+    from ecotai.targets import tally, tally_text
+
+    counts = tally(res.rows)  # a trip that did not complete misses "completed"; a failed one is not compared
     if as_json:
         echo_json({"trips_run": res.trips_run, "trips_skipped": res.trips_skipped, "trips_failed": res.trips_failed,
-                   "summary": json_entries(res.summary)})
+                   "summary": json_entries(res.summary), "targets": counts})
         return
     click.echo(f"study {spec.name}: {res.trips_run} trips run, {res.trips_skipped} skipped (done), "
                f"{res.trips_failed} failed; mean ± 95 % t half-width")
     click.echo(table_text(res.summary))
+    for line in tally_text(counts):
+        click.echo(line)
     for r in res.rows:
         if r.get("status") != "ok":
             click.echo(f"  failed: {r['key']}: {r['status']}")

@@ -5,7 +5,8 @@
 ``ecotai.compare``), ``suite_rows`` averages each scenario's departures per
 controller with fuel, SoC-corrected fuel and travel time relative to the
 baseline on the same scenario, and ``suite_table_text`` prints one line per
-(scenario, controller) with the safety and ride-quality columns.
+(scenario, controller) with the safety and ride-quality columns and how many of its trips
+meet every one of issue 14's targets (``ecotai.targets``).
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
 from ecotai import compare as C
+from ecotai import targets as T
 from ecotai.errors import EcotaiError
 
 #: Controllers of a suite comparison when none are given.
@@ -24,7 +26,7 @@ SUITE_COLUMNS = ("scenario", "controller", "predictor", "runs", "fuel_g", "fuel_
                  "fuel_saving_pct", "corrected_saving_pct", "time_change_pct", "collisions",
                  "red_light_violations", "stop_sign_violations", "min_gap_m", "min_gap_moving_m", "fallbacks",
                  "max_decel_mps2", "max_accel_mps2", "comfort_exceed_s", "creep_time_s", "overrides",
-                 "mpc_solve_ms_median", "mpc_solve_ms_p95", "status")
+                 "mpc_solve_ms_median", "mpc_solve_ms_p95", "targets_met", "status")
 #: Summed (not averaged) over departures.
 _SUMMED = ("collisions", "red_light_violations", "stop_sign_violations", "fallbacks", "comfort_exceed_s",
            "creep_time_s")
@@ -100,8 +102,10 @@ def _num(v) -> bool:
 def suite_rows(rows: list[dict]) -> list[dict]:
     """Per (scenario, controller, predictor): the departures' means (fuel, time, solve times),
     sums (violations, fallbacks, comfort and creep seconds, overrides per rule), extremes (min gap,
-    max accel/decel), relative changes against that scenario's baseline, and a status
-    (``ok``, or the first non-arrived trip's status, e.g. a refused scenario's error)."""
+    max accel/decel), relative changes against that scenario's baseline, ``targets_met`` (trips
+    meeting every target of ``ecotai.targets``; None for the baseline) and a status (``ok``, or
+    the first non-arrived trip's status, e.g. a refused scenario's error)."""
+    met = {id(r): miss == () for r, miss in T.with_misses(rows)}
     groups: dict[tuple, list[dict]] = {}
     for r in rows:
         groups.setdefault((r["scenario"], r["controller"], r.get("predictor")), []).append(r)
@@ -126,6 +130,8 @@ def suite_rows(rows: list[dict]) -> list[dict]:
             for rule, n in (r.get("overrides") or {}).items():
                 ov[rule] = ov.get(rule, 0) + int(n)
         a["overrides"] = ov
+        a["targets_met"] = None if c == "baseline" else sum(met.get(id(r), False) for r in rs)
+        a["trips"] = len(rs)
         bad = [r for r in rs if r.get("status") != "arrived"]
         a["status"] = "ok" if not bad else str(bad[0].get("status"))
         out.append(a)
@@ -154,8 +160,8 @@ def suite_table_text(avgs: list[dict]) -> str:
     """The suite table, one line per (scenario, controller): fixed-width text."""
     head = ("scenario", "controller", "fuel [g]", "SoC-corr [g]", "time [s]", "fuel [%]", "corr [%]", "time [%]",
             "coll", "red", "stop", "gap [m]", "decel", "accel", "comfort [s]", "creep [s]", "fallb",
-            "solve [ms]", "overrides / status")
-    widths = (18, 10, 8, 12, 8, 8, 8, 8, 4, 4, 4, 7, 5, 5, 11, 9, 5, 10, 0)
+            "solve [ms]", "targets", "overrides / status")
+    widths = (18, 10, 8, 12, 8, 8, 8, 8, 4, 4, 4, 7, 5, 5, 11, 9, 5, 10, 7, 0)
     f = C._fmt
 
     def line(vals) -> str:
@@ -170,7 +176,8 @@ def suite_table_text(avgs: list[dict]) -> str:
                 f(a.get("corrected_saving_pct")), f(a.get("time_change_pct")), f(a["collisions"]),
                 f(a["red_light_violations"]), f(a["stop_sign_violations"]), f(a["min_gap_m"], 2),
                 f(a["max_decel_mps2"]), f(a["max_accel_mps2"]), f(a["comfort_exceed_s"]), f(a["creep_time_s"]),
-                f(a["fallbacks"]), f(a["mpc_solve_ms_median"]), tail[:100])
+                f(a["fallbacks"]), f(a["mpc_solve_ms_median"]),
+                "-" if a.get("targets_met") is None else f"{a['targets_met']}/{a['trips']}", tail[:100])
         lines.append(line(vals))
     return "\n".join(lines)
 

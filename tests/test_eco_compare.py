@@ -63,6 +63,11 @@ def test_compare_cli_runs_table_csv_json_and_figures(tmp_path):
     assert base["fuel_saving_pct"] == 0.0 and base["predictor"] is None
     assert csv.read_text().splitlines()[0].startswith("controller,predictor,departure,fuel_g")
     assert len(d["figures"]) == 2 and all(Path(p).stat().st_size > 10_000 for p in d["figures"])
+    # the issue-14 targets of the non-baseline run against the human of the same departure
+    glosa = d["runs"][1]
+    assert isinstance(glosa["targets_missed"], list) and "targets_missed" not in d["runs"][0]
+    t = d["targets"]["glosa"]
+    assert t["trips"] == 1 and t["met"] == (glosa["targets_missed"] == [])
 
 
 @pytest.mark.sumo

@@ -164,3 +164,4 @@ def test_compare_suite_cli_json_and_csv(tmp_path):
         assert a["status"] == "ok" and a["fuel_g"] > 0 and a["fuel_saving_pct"] == 0.0
         assert a["max_decel_mps2"] > 0 and a["creep_time_s"] is not None and a["overrides"] == {}
     assert csv.read_text().splitlines()[0].startswith("scenario,controller,predictor,runs,fuel_g")
+    assert d["targets"] == {} and all(a["targets_met"] is None for a in d["averages"])  # baselines only

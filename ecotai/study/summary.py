@@ -25,7 +25,8 @@ JSON_KEYS = ("scenario", "driver", "controller", "predictor", "n", "fuel_g_mean"
              "travel_time_s_mean", "travel_time_s_ci95", "saving_mean", "saving_ci95", "time_change_mean",
              "time_change_ci95", "violations")
 #: columns of summary.csv (the JSON keys plus the SoC-corrected saving and the pair count)
-CSV_KEYS = (*JSON_KEYS, "pairs", "saving_soc_corrected_mean", "saving_soc_corrected_ci95", "failed")
+#: and the trips meeting every one of issue 14's targets, ``ecotai.targets``; empty for the baseline)
+CSV_KEYS = (*JSON_KEYS, "pairs", "saving_soc_corrected_mean", "saving_soc_corrected_ci95", "failed", "targets_met")
 
 
 def _t_cdf(x: float, df: int) -> float:
@@ -98,6 +99,9 @@ def summarize(rows: list[dict]) -> list[dict[str, Any]]:
     saving = paired(rows, "fuel_g")
     saving_c = paired(rows, "fuel_soc_corrected_g")
     time_change = paired(rows, "travel_time_s", relative_to="change")
+    from ecotai.targets import with_misses
+
+    met = {id(r): miss == () for r, miss in with_misses(rows)}
     out = []
     for g, rs in groups.items():
         ok = [r for r in rs if r.get("status") == "ok"]
@@ -112,7 +116,8 @@ def summarize(rows: list[dict]) -> list[dict[str, Any]]:
                     "fuel_g_mean": fm, "fuel_g_ci95": fc, "travel_time_s_mean": tm, "travel_time_s_ci95": tc,
                     "saving_mean": sm, "saving_ci95": sc, "time_change_mean": dm, "time_change_ci95": dc,
                     "violations": viol, "pairs": npairs, "saving_soc_corrected_mean": cm,
-                    "saving_soc_corrected_ci95": cc, "failed": len(rs) - len(ok)})
+                    "saving_soc_corrected_ci95": cc, "failed": len(rs) - len(ok),
+                    "targets_met": None if g[2] == "baseline" else sum(met.get(id(r), False) for r in rs)})
     return out
 
 
@@ -140,14 +145,15 @@ def _pm(m: float | None, c: float | None, nd: int = 1) -> str:
 def table_text(summary: list[dict]) -> str:
     """A fixed-width table: mean ± 95 % t half-width per group."""
     head = ("scenario", "driver", "run", "n", "fuel [g]", "time [s]", "saving [%]", "SoC-corr saving [%]",
-            "time change [%]", "viol", "failed")
+            "time change [%]", "viol", "failed", "targets")
     rows = [head]
     for s in summary:
         run = s["controller"] if s["predictor"] is None else f"{s['controller']}:{s['predictor']}"
         rows.append((s["scenario"], s["driver"], run, str(s["n"]), _pm(s["fuel_g_mean"], s["fuel_g_ci95"]),
                      _pm(s["travel_time_s_mean"], s["travel_time_s_ci95"]), _pm(s["saving_mean"], s["saving_ci95"]),
                      _pm(s["saving_soc_corrected_mean"], s["saving_soc_corrected_ci95"]),
-                     _pm(s["time_change_mean"], s["time_change_ci95"]), str(s["violations"]), str(s["failed"])))
+                     _pm(s["time_change_mean"], s["time_change_ci95"]), str(s["violations"]), str(s["failed"]),
+                     "-" if s.get("targets_met") is None else f"{s['targets_met']}/{s['n'] + s['failed']}"))
     widths = [max(len(r[i]) for r in rows) for i in range(len(head))]
     return "\n".join("  ".join(c.ljust(w) if i < 3 else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths, strict=True)))
                      for r in rows)
