@@ -179,10 +179,8 @@ def _emit_targets(rows: list[dict], table: list[dict], csv_path: Path, as_json: 
         click.echo(line)
     for r in rows:
         if str(r.get("status", "")).startswith("error"):
-            from ecotai import compare as C
-
-            click.echo(f"  {r.get('scenario', '')} {C.label(r['controller'], r.get('predictor'))} "
-                       f"departure {r['departure']}: {r['status']}")
+            where = f"{r['scenario']} " if r.get("scenario") else ""
+            click.echo(f"  {where}{T.run_label(r)} departure {r['departure']}: {r['status']}")
     click.echo(f"CSV: {csv_path}")
     for p in (extra or {}).get("figures", []):
         click.echo(f"figure: {p}")

@@ -27,6 +27,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
+from ecotai.compare import label
 from ecotai.config import param
 from ecotai.control.safety import GapParams
 
@@ -107,25 +108,26 @@ def missed(trip: dict, baseline: dict | None, targets: Targets | None = None) ->
     return tuple(n for n in NAMES if not ok[n])
 
 
-def _coords(row: dict) -> tuple:
+def pair_key(row: dict) -> tuple:
+    """The coordinates that pair a trip with its baseline: (scenario, departure, seed, driver)."""
     return (row.get("scenario"), row.get("departure"), row.get("seed"), row.get("driver"))
 
 
 def run_label(row: dict) -> str:
-    """``eco+gru`` style label of a row's controller and predictor."""
-    p = row.get("predictor")
-    return row["controller"] if p in (None, "") else f"{row['controller']}+{p}"
+    """``eco+gru`` style label of a row's controller and predictor (a CSV's empty predictor
+    is none)."""
+    return label(row["controller"], row.get("predictor") or None)
 
 
 def _baselines(rows: Sequence[dict]) -> dict[tuple, dict]:
-    return {_coords(r): r for r in rows if r.get("controller") == "baseline"}
+    return {pair_key(r): r for r in rows if r.get("controller") == "baseline"}
 
 
 def with_misses(rows: Sequence[dict], targets: Targets | None = None) -> list[tuple[dict, tuple[str, ...] | None]]:
     """Every non-baseline row with its ``missed`` targets against the baseline row with the
     same scenario, departure, seed and driver (None without one), in the rows' order."""
     base = _baselines(rows)
-    return [(r, missed(r, base.get(_coords(r)), targets)) for r in rows if r.get("controller") != "baseline"]
+    return [(r, missed(r, base.get(pair_key(r)), targets)) for r in rows if r.get("controller") != "baseline"]
 
 
 def tally(rows: Sequence[dict], targets: Targets | None = None) -> dict[str, dict]:
@@ -137,7 +139,7 @@ def tally(rows: Sequence[dict], targets: Targets | None = None) -> dict[str, dic
     misses one, ``targets`` None when it could not be compared)."""
     out: dict[str, dict] = {}
     base = _baselines(rows)
-    sums: dict[str, list[float]] = {}
+    changes: dict[str, list[tuple[float, float]]] = {}
     for r, miss in with_misses(rows, targets):
         run = run_label(r)
         t = out.setdefault(run, {"trips": 0, "met": 0, "compared": 0, "per_target": dict.fromkeys(NAMES, 0),
@@ -147,17 +149,16 @@ def tally(rows: Sequence[dict], targets: Targets | None = None) -> dict[str, dic
             t["compared"] += 1
             for n in NAMES:
                 t["per_target"][n] += n not in miss
-            fuel, time = changes_pct(r, base[_coords(r)])
-            acc = sums.setdefault(run, [0.0, 0.0])
-            acc[0] += fuel
-            acc[1] += time
-            t["fuel_change_pct"], t["time_change_pct"] = acc[0] / t["compared"], acc[1] / t["compared"]
+            changes.setdefault(run, []).append(changes_pct(r, base[pair_key(r)]))
         if miss == ():
             t["met"] += 1
         else:
             t["missed"].append({"scenario": r.get("scenario"), "departure": r.get("departure"),
                                 "seed": r.get("seed"), "driver": r.get("driver"),
                                 "targets": None if miss is None else list(miss)})
+    for run, ch in changes.items():
+        out[run]["fuel_change_pct"] = sum(f for f, _ in ch) / len(ch)
+        out[run]["time_change_pct"] = sum(d for _, d in ch) / len(ch)
     return out
 
 

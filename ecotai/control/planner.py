@@ -149,12 +149,13 @@ class Planner:
         standing = v_mps < self.th.ego_standing_mps
         if crept_to_closed_line(x_m, now_s, signals, self.settings.stop_setback_m, ms.green_end_margin_s):
             return PlanMode.KINEMATIC_STOP
+        line_sigs = self._line_signals(signals)
         # snap to the boundary ahead when it is too close for a first stage
         if pos[k1] - x_m < ms.min_first_stage_m:
             t_off = 0.0 if standing else self.snap_time_s(pos[k1] - x_m, v_mps)
             if k1 == Ng:
                 return PlanMode.END
-            if not standing and self._closed_signal_at(k1, now_s + t_off, signals):
+            if not standing and self._closed_signal_at(k1, now_s + t_off, line_sigs):
                 # the DP would start on a red line it may not leave, still moving: no plan
                 return PlanMode.KINEMATIC_STOP
             starts_at_boundary = True
@@ -165,7 +166,7 @@ class Planner:
         i0 = int(np.clip(round(v0 / g.dv), 0, nv - 1))
         # the horizon's extent: ecotai.control.horizon (nominal, then cut by the lead's reach,
         # a served stop and the signals' lines)
-        lines = set(self._line_signals(signals))
+        lines = set(line_sigs)
         kN = kN_nominal = nominal_end(k_first, starts_at_boundary, ms.horizon_stages, Ng, lines, served_stops)
         k_lo = max(k_first - 1, 0)
         t_grid = self.t_grid(self.windows.time_span_s(signals, now_s, x_m, pos[kN] - x_m,
@@ -293,14 +294,12 @@ class Planner:
                 out.setdefault(k, sig)
         return out
 
-    def _closed_signal_at(self, k: int, t_s: float, signals: list[SignalInfo]) -> bool:
-        """Route boundary ``k`` is the set-back boundary of a signal in range that is not green
-        at absolute time ``t_s`` [s] (less the crossing end margin). (An unserved stop sign's
-        boundary is not one: the plan through it is held at the line by the supervisor's
-        ``stop_approach`` cap, which stops closer to the line.)"""
-        if k not in self.lt.route_grid.signal_boundaries:
-            return False
-        sig = self._line_signals(signals).get(k)
+    def _closed_signal_at(self, k: int, t_s: float, line_sigs: dict[int, SignalInfo]) -> bool:
+        """Route boundary ``k`` is the set-back boundary of a signal in range (``line_sigs``,
+        ``_line_signals``) that is not green at absolute time ``t_s`` [s] (less the crossing end
+        margin). (An unserved stop sign's boundary is not one: the plan through it is held at
+        the line by the supervisor's ``stop_approach`` cap, which stops closer to the line.)"""
+        sig = line_sigs.get(k) if k in self.lt.route_grid.signal_boundaries else None
         return sig is not None and not sig.green_at(t_s, self.mpc.green_end_margin_s)
 
     def _slack_priced(self, cost_row: np.ndarray, length_m: float, v0_mps: float) -> np.ndarray:

@@ -20,6 +20,8 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
+from ecotai.targets import pair_key, with_misses
+
 #: keys of one summary entry in ``--json`` (exactly the issue's)
 JSON_KEYS = ("scenario", "driver", "controller", "predictor", "n", "fuel_g_mean", "fuel_g_ci95",
              "travel_time_s_mean", "travel_time_s_ci95", "saving_mean", "saving_ci95", "time_change_mean",
@@ -70,16 +72,12 @@ def mean_ci95(values: Iterable[float | None]) -> tuple[float | None, float | Non
     return m, t_quantile(0.975, n - 1) * sd / math.sqrt(n), n
 
 
-def _pair_key(r: dict) -> tuple:
-    return (r["scenario"], r["departure"], r["seed"], r["driver"])
-
-
 def paired(rows: list[dict], key: str, relative_to: str = "saving") -> dict[tuple, list[float]]:
     """Per group: the paired relative change of ``key`` against the baseline with the same coordinates [%]."""
-    base = {_pair_key(r): r for r in rows if r["controller"] == "baseline" and r.get("status") == "ok"}
+    base = {pair_key(r): r for r in rows if r["controller"] == "baseline" and r.get("status") == "ok"}
     out: dict[tuple, list[float]] = {}
     for r in rows:
-        b = base.get(_pair_key(r))
+        b = base.get(pair_key(r))
         if r.get("status") != "ok" or b is None or r.get(key) is None or not b.get(key):
             continue
         d = (b[key] - r[key]) if relative_to == "saving" else (r[key] - b[key])
@@ -99,8 +97,6 @@ def summarize(rows: list[dict]) -> list[dict[str, Any]]:
     saving = paired(rows, "fuel_g")
     saving_c = paired(rows, "fuel_soc_corrected_g")
     time_change = paired(rows, "travel_time_s", relative_to="change")
-    from ecotai.targets import with_misses
-
     met = {id(r): miss == () for r, miss in with_misses(rows)}
     out = []
     for g, rs in groups.items():
