@@ -3,19 +3,21 @@
 A trip meets every target when all of these hold (``NAMES``, in this order):
 
 - ``safety``: no collision, red-light or stop-sign violation;
-- ``gap``: its smallest gap to the lead is at least d0 (``GapParams.d0_m``; no lead: met);
+- ``gap``: its smallest gap to the lead is at least d0, the trip's own (``gap.d0_m`` in its
+  ``settings_overrides``, else ``GapParams.d0_m``'s default); no lead: met;
 - ``fuel``: its SoC-corrected fuel is at least 5 % below the human driver's;
 - ``time``: its travel time is at most 5 % above the human driver's;
 - ``comfort``: ``comfort_exceed_s`` (time beyond the comfort bounds outside named
   emergencies) is 0;
 - ``creep``: ``creep_time_s`` is at most 2 s (``ecotai.sim.ride_metrics``);
+- ``solve``: the MPC's median solve (``mpc_solve_ms_median``) is within the trip's control
+  period (``control_period_s``); a controller without an MPC meets it;
 - ``completed``: it reached the end of the route.
 
 "The human driver of the same trip" is the baseline trip with the same scenario,
 departure, seed and driver model: the same lead, the same signals, the same traffic. The
-issue's solve-time target (the MPC's median solve within the control period) is a
-property of the machine a study runs on and is read from the tables' solve column, not
-checked here.
+solve target depends on the machine a study runs on as well as on the controller: a
+study on a loaded machine measures that machine.
 
 ``compare --suite``, ``compare`` and ``study`` count with ``tally``; the README's "every
 target" rows are these counts.
@@ -23,16 +25,18 @@ target" rows are these counts.
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from ecotai.compare import label
 from ecotai.config import param
 from ecotai.control.safety import GapParams
 
 #: The targets in the order they are reported.
-NAMES = ("safety", "gap", "fuel", "time", "comfort", "creep", "completed")
+NAMES = ("safety", "gap", "fuel", "time", "comfort", "creep", "solve", "completed")
 
 
 @dataclass(frozen=True)
@@ -47,8 +51,32 @@ class Targets:
     """Largest time beyond the comfort bounds outside named emergencies [s]."""
     creep_time_s: float = param(2.0, "s", low=0.0, high=1e6)
     """Largest creep time [s]."""
-    min_gap_m: float = field(default_factory=lambda: GapParams().d0_m)
-    """Smallest admissible gap to the lead [m] (d0)."""
+    solve_period_fraction: float = param(1.0, "-", low=0.01, high=100.0)
+    """Largest MPC median solve time as a fraction of the trip's control period [-]: 1, the
+    plan is ready before the next one is due."""
+    min_gap_m: float | None = None
+    """Smallest admissible gap to the lead [m]; None: each trip's own d0 (``d0_m``), the gap
+    its controller was set to keep."""
+
+
+def _default_period_s() -> float:
+    """The scenario's default control period [s], for a row that does not name its own."""
+    from ecotai.scenario import Scenario
+
+    return next(f.default for f in dataclasses.fields(Scenario) if f.name == "control_period_s")
+
+
+def d0_m(trip: dict) -> float:
+    """The d0 a trip's controller kept [m]: ``gap.d0_m`` of its ``settings_overrides`` (a dict,
+    or its JSON text in a CSV), else ``GapParams``' default."""
+    ov = trip.get("settings_overrides")
+    if isinstance(ov, str):
+        try:
+            ov = json.loads(ov) if ov.strip() else {}
+        except ValueError:
+            ov = {}
+    d0 = _num(ov.get("gap.d0_m")) if isinstance(ov, dict) else None
+    return GapParams().d0_m if d0 is None else d0
 
 
 def _num(v) -> float | None:
@@ -95,14 +123,18 @@ def missed(trip: dict, baseline: dict | None, targets: Targets | None = None) ->
     fuel_pct, time_pct = ch
     viol = sum(_num(trip.get(k)) or 0.0 for k in ("collisions", "red_light_violations", "stop_sign_violations"))
     gap = _num(trip.get("min_gap_m"))
+    min_gap = d0_m(trip) if tg.min_gap_m is None else tg.min_gap_m
+    solve_ms, period_s = _num(trip.get("mpc_solve_ms_median")), _num(trip.get("control_period_s"))
     eps = 1e-9  # a change exactly at a bound (105 s against 100 s) meets it despite rounding
     ok = {
         "safety": viol == 0,
-        "gap": gap is None or gap >= tg.min_gap_m - eps,
+        "gap": gap is None or gap >= min_gap - eps,
         "fuel": fuel_pct <= tg.fuel_change_pct + eps,
         "time": time_pct <= tg.time_change_pct + eps,
         "comfort": (_num(trip.get("comfort_exceed_s")) or 0.0) <= tg.comfort_exceed_s,
         "creep": (_num(trip.get("creep_time_s")) or 0.0) <= tg.creep_time_s,
+        "solve": solve_ms is None or solve_ms <= 1000.0 * tg.solve_period_fraction * (
+            period_s if period_s is not None else _default_period_s()) + eps,
         "completed": _truthy(trip.get("completed")),
     }
     return tuple(n for n in NAMES if not ok[n])

@@ -13,7 +13,8 @@ def _trip(ctrl="eco", fuel=90.0, time=100.0, dep=0, seed=0, driver="idm", **kw):
          "predictor": "gru" if ctrl == "eco" else None, "status": "arrived", "fuel_g": fuel,
          "fuel_soc_corrected_g": fuel, "travel_time_s": time, "collisions": 0, "red_light_violations": 0,
          "stop_sign_violations": 0, "min_gap_m": 6.0, "comfort_exceed_s": 0.0, "creep_time_s": 0.0,
-         "completed": True}
+         "completed": True, "mpc_solve_ms_median": 60.0 if ctrl == "eco" else None,
+         "control_period_s": 1.0}
     r.update(kw)
     return r
 
@@ -22,7 +23,8 @@ BASE = _trip("baseline", fuel=100.0, time=100.0)
 
 
 def test_a_trip_at_every_bound_meets_every_target():
-    edge = _trip(fuel=95.0, time=105.0, min_gap_m=5.0, comfort_exceed_s=0.0, creep_time_s=2.0)
+    edge = _trip(fuel=95.0, time=105.0, min_gap_m=5.0, comfort_exceed_s=0.0, creep_time_s=2.0,
+                 mpc_solve_ms_median=1000.0)
     assert T.missed(edge, BASE) == ()
     assert T.missed(_trip(min_gap_m=None), BASE) == ()  # no lead: no gap to keep
 
@@ -37,9 +39,33 @@ def test_a_trip_at_every_bound_meets_every_target():
     (dict(stop_sign_violations=1), "safety"),
     (dict(collisions=1), "safety"),
     (dict(completed=False), "completed"),
+    (dict(mpc_solve_ms_median=1000.1), "solve"),
+    (dict(mpc_solve_ms_median=501.0, control_period_s=0.5), "solve"),
 ])
 def test_each_target_is_missed_alone(change, name):
     assert T.missed(_trip(**change), BASE) == (name,)
+
+
+def test_the_solve_target_is_the_trips_own_control_period():
+    # a 0.5 s period needs the plan within 500 ms; a row without a period takes the
+    # scenario default (1 s); a controller without an MPC has no solve to time
+    assert T.missed(_trip(mpc_solve_ms_median=499.0, control_period_s=0.5), BASE) == ()
+    assert T.missed(_trip(mpc_solve_ms_median=999.0, control_period_s=None), BASE) == ()
+    assert T.missed(_trip(mpc_solve_ms_median=1001.0, control_period_s=""), BASE) == ("solve",)
+    assert T.missed(_trip("glosa", mpc_solve_ms_median=None), BASE) == ()
+    half = T.Targets(solve_period_fraction=0.5)
+    assert T.missed(_trip(mpc_solve_ms_median=600.0), BASE, half) == ("solve",)
+
+
+def test_the_gap_target_is_the_trips_own_d0():
+    # a trip run with d0 = 8 m (``--settings``) must keep 8 m; its summary's overrides say so,
+    # as a dict (compare) or as the JSON text of a study's trips.csv
+    assert T.missed(_trip(min_gap_m=6.0, settings_overrides={"gap.d0_m": 8.0}), BASE) == ("gap",)
+    assert T.missed(_trip(min_gap_m=8.0, settings_overrides='{"gap.d0_m": 8.0}'), BASE) == ()
+    assert T.missed(_trip(min_gap_m=4.0, settings_overrides={"gap.d0_m": 3.5}), BASE) == ()
+    assert T.missed(_trip(min_gap_m=4.9, settings_overrides="{}"), BASE) == ("gap",)  # the default 5 m
+    assert T.missed(_trip(min_gap_m=6.0, settings_overrides={"gap.d0_m": 8.0}), BASE,
+                    T.Targets(min_gap_m=5.0)) == ()  # an explicit bound overrides the trip's
 
 
 def test_the_fuel_target_reads_soc_corrected_fuel():
