@@ -297,6 +297,34 @@ def test_a_route_with_no_driving_lane_through(tmp_path):
          "no driving lane of edge 'a' continues to 'b'")
 
 
+def test_a_shortest_path_that_needs_a_lane_change_gives_way_to_one_that_does_not(tmp_path):
+    """a -> b -> c (600 m) needs a lane change on b (a_0 -> b_0 only, b_1 -> c_1 only); the detour
+    a -> x -> y -> c over node 5 is drivable on one lane: the import takes it and says so."""
+    import subprocess
+
+    (tmp_path / "n.nod.xml").write_text('<nodes><node id="1" x="0" y="0"/><node id="2" x="200" y="0"/>'
+                                        '<node id="3" x="400" y="0"/><node id="4" x="600" y="0"/>'
+                                        '<node id="5" x="300" y="150"/></nodes>\n')
+    (tmp_path / "n.edg.xml").write_text(
+        "<edges>" + "".join(f'<edge id="{e}" from="{a}" to="{b}" numLanes="{n}" speed="13.9"/>'
+                            for e, a, b, n in (("a", 1, 2, 2), ("b", 2, 3, 2), ("c", 3, 4, 2),
+                                               ("x", 2, 5, 1), ("y", 5, 3, 1))) + "</edges>\n")
+    (tmp_path / "n.con.xml").write_text('<connections><connection from="a" to="b" fromLane="0" toLane="0"/>'
+                                        '<connection from="a" to="x" fromLane="1" toLane="0"/>'
+                                        '<connection from="b" to="c" fromLane="1" toLane="1"/></connections>\n')
+    subprocess.run(["netconvert", "-n", "n.nod.xml", "-e", "n.edg.xml", "-x", "n.con.xml", "-o", "n.net.xml"],
+                   cwd=tmp_path, check=True, capture_output=True, timeout=120)
+    out = tmp_path / "n.toml"
+    res = _run(["scenario", "import", str(tmp_path / "n.net.xml"), "--from", "a", "--to", "c", "--out", str(out),
+                "--json"])
+    assert res.exit_code == 0, res.output
+    assert "needs a lane change" in res.stderr and "without a lane change: 4 edges" in res.stderr, res.stderr
+    assert list(load_scenario(out).network.edges) == ["a", "x", "y", "c"]
+    # forced through b by --via, no route avoids the lane change: the error names it
+    _bad(["scenario", "import", str(tmp_path / "n.net.xml"), "--from", "a", "--via", "b", "--to", "c"],
+         tmp_path / "v.toml", "no driving lane of edge 'a' continues to 'b'", "avoids a lane change")
+
+
 def test_eco_sees_and_holds_the_cross_approaches_of_an_imported_all_way_stop(imported, tmp_path):
     """S is an all-way stop of the user's network: its cross approaches (Sn_in, Ss_in) are read
     like the suite's (any incoming edge but the ego's own), so cross cars that stop after the

@@ -95,6 +95,48 @@ def driving_path(net, edges: list[str], source: str) -> list:
     return lanes
 
 
+def lane_route(net, stops: list) -> list[str] | None:
+    """The shortest route through the edges ``stops`` (sumolib edges, in order) that a car drives
+    without a lane change: from a car lane of the first, each lane connecting directly to the
+    next, through every stop, to a car lane of the last. Edge ids; None when there is none.
+
+    Why: the shortest path by edges may need a lane change (a through lane that ends in a
+    turn pocket, a left turn only from the inner lane), which the ego of a scenario does not
+    make; the shortest path on the lane connections is the route it can drive.
+    """
+    import heapq
+
+    stops = [e for k, e in enumerate(stops) if k == 0 or e != stops[k - 1]]
+    n = len(stops)
+    if n == 1:
+        return [stops[0].getID()]
+    start = [(lane.getLength(), lane.getID(), 1) for lane in _car_lanes(stops[0])]
+    best: dict[tuple[str, int], float] = {(lid, k): d for d, lid, k in start}
+    parent: dict[tuple[str, int], tuple[str, int] | None] = {(lid, k): None for _d, lid, k in start}
+    heap = list(start)
+    heapq.heapify(heap)
+    while heap:
+        d, lid, k = heapq.heappop(heap)
+        if d > best.get((lid, k), float("inf")):
+            continue
+        if k == n:
+            path, state = [], (lid, k)
+            while state is not None:
+                path.append(net.getLane(state[0]).getEdge().getID())
+                state = parent[state]
+            return path[::-1]
+        for c in net.getLane(lid).getOutgoing():
+            to = c.getToLane()
+            if not to.allows(VCLASS):
+                continue
+            k2 = k + 1 if to.getEdge() == stops[k] else k
+            state, d2 = (to.getID(), k2), d + to.getLength()
+            if d2 < best.get(state, float("inf")):
+                best[state], parent[state] = d2, (lid, k)
+                heapq.heappush(heap, (d2, to.getID(), k2))
+    return None
+
+
 def _connection(lane, to_lane):
     return next(c for c in lane.getOutgoing() if c.getToLane().getID() == to_lane.getID())
 

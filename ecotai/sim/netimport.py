@@ -145,8 +145,11 @@ def _edge(net, eid: str, what: str, source: str):
     return e
 
 
-def route_edges(net, start: str, end: str, via: tuple[str, ...], source: str) -> list[str]:
-    """The shortest car-permitted path ``start`` -> ``via`` ... -> ``end`` (edge ids)."""
+def route_edges(net, start: str, end: str, via: tuple[str, ...], source: str,
+                warnings: list[str] | None = None) -> list[str]:
+    """The shortest car-permitted path ``start`` -> ``via`` ... -> ``end`` (edge ids). When that
+    path needs a lane change, the shortest one that does not (``lanes.lane_route``), with a
+    line in ``warnings`` saying so; when there is none, the lane change is the error."""
     names = ["--from", *(["--via"] * len(via)), "--to"]
     stops = [_edge(net, e, n, source) for e, n in zip((start, *via, end), names, strict=True)]
     edges: list[str] = [stops[0].getID()]
@@ -158,6 +161,19 @@ def route_edges(net, start: str, end: str, via: tuple[str, ...], source: str) ->
             raise ConfigError(source, "--via" if len(stops) > 2 else "--to",
                               f"edge {b.getID()!r} cannot be reached from {a.getID()!r} by car")
         edges += [e.getID() for e in path[1:]]
+    try:
+        L.driving_path(net, edges, source)
+    except EcotaiError as err:
+        lane_edges = L.lane_route(net, stops)
+        if lane_edges is None:
+            raise EcotaiError(f"{err}; no route through the given edges avoids a lane change "
+                              "(choose other --from/--via/--to edges)") from None
+        longer = sum(net.getEdge(e).getLength() for e in lane_edges) - sum(net.getEdge(e).getLength() for e in edges)
+        if warnings is not None:
+            warnings.append(f"the shortest path ({len(edges)} edges) needs a lane change ({err.args[0].split(': ', 1)[-1]}); "
+                            f"the route is the shortest one drivable without a lane change: {len(lane_edges)} edges, "
+                            f"{longer:+.0f} m")
+        edges = lane_edges
     return edges
 
 
@@ -325,9 +341,11 @@ def import_network(net_path: Path, start: str, end: str, *, via: tuple[str, ...]
     size = net_path.stat().st_size / 1e6 if net_path.is_file() else 0.0
     say(f"reading {net_path.name} ({size:.1f} MB)")
     net = read_network(net_path)
-    edges = route_edges(net, start, end, via, src)
+    route_warnings: list[str] = []
+    edges = route_edges(net, start, end, via, src, route_warnings)
     say(f"route: {len(edges)} edges; measuring the driving lanes and the lights")
     w, segs, has_z, signals, stops, warnings = derive(net, edges, program, src)
+    warnings = route_warnings + warnings
     if w.length_m < 100.0:
         raise ConfigError(src, "--to", f"the route is {w.length_m:.1f} m long", ">= 100 m (a scenario's length_m)")
     out = Path(out)
