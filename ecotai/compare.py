@@ -226,15 +226,29 @@ def _add_relative(rows: list[dict]) -> None:
         r.update(_relative(b if b is not None and "fuel_g" in r else None, r))
 
 
+def change_pct(value: float | None, base: float | None) -> float | None:
+    """Relative change of ``value`` against ``base``, 100 (value - base) / |base| [%]; None when
+    either is missing or ``base`` is 0.
+
+    Why the magnitude: SoC-corrected fuel is negative on a trip that charges the battery with
+    more energy than its fuel burned (a long descent), and a change against a negative base
+    reads backwards: 26 g below a human's -11.7 g came out as +122 %.
+    """
+    if value is None or base is None or base == 0:
+        return None
+    return 100.0 * (value - base) / abs(base)
+
+
 def _relative(base: dict | None, r: dict) -> dict:
     """Fuel saving, travel-time change and SoC-corrected saving of ``r`` against ``base`` [%]
-    (all None without a base)."""
+    (all None without a base; ``change_pct``)."""
     if base is None:
         return dict(fuel_saving_pct=None, time_change_pct=None, corrected_saving_pct=None)
-    bc, rc = base.get("fuel_soc_corrected_g"), r.get("fuel_soc_corrected_g")
-    return dict(fuel_saving_pct=100.0 * (base["fuel_g"] - r["fuel_g"]) / base["fuel_g"],
-                time_change_pct=100.0 * (r["travel_time_s"] - base["travel_time_s"]) / base["travel_time_s"],
-                corrected_saving_pct=100.0 * (bc - rc) / bc if bc and rc is not None else None)
+    fuel = change_pct(r["fuel_g"], base["fuel_g"])
+    corrected = change_pct(r.get("fuel_soc_corrected_g"), base.get("fuel_soc_corrected_g"))
+    return dict(fuel_saving_pct=None if fuel is None else -fuel,
+                time_change_pct=change_pct(r["travel_time_s"], base["travel_time_s"]),
+                corrected_saving_pct=None if corrected is None else -corrected)
 
 
 def _mean(vals) -> float | None:

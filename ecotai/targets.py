@@ -31,7 +31,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from ecotai.compare import label
+from ecotai.compare import change_pct, label
 from ecotai.config import param
 from ecotai.control.safety import GapParams
 
@@ -101,16 +101,15 @@ def _truthy(v) -> bool:
 
 
 def changes_pct(trip: dict, baseline: dict | None) -> tuple[float, float] | None:
-    """(SoC-corrected fuel change, travel-time change) of ``trip`` against ``baseline`` [%];
+    """(SoC-corrected fuel change, travel-time change) of ``trip`` against ``baseline`` [%]
+    (``ecotai.compare.change_pct``: against the magnitude of a negative SoC-corrected fuel);
     None when either trip has no fuel and travel time to compare (an error, a refused
     scenario, a missing baseline)."""
     if baseline is None or not _ran(trip) or not _ran(baseline):
         return None
-    fuel_b, time_b = _num(baseline["fuel_soc_corrected_g"]), _num(baseline["travel_time_s"])
-    if not fuel_b or not time_b:
-        return None
-    return (100.0 * (_num(trip["fuel_soc_corrected_g"]) / fuel_b - 1.0),
-            100.0 * (_num(trip["travel_time_s"]) / time_b - 1.0))
+    fuel = change_pct(_num(trip["fuel_soc_corrected_g"]), _num(baseline["fuel_soc_corrected_g"]))
+    time = change_pct(_num(trip["travel_time_s"]), _num(baseline["travel_time_s"]))
+    return None if fuel is None or time is None else (fuel, time)
 
 
 def missed(trip: dict, baseline: dict | None, targets: Targets | None = None) -> tuple[str, ...] | None:

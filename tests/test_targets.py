@@ -140,3 +140,27 @@ def test_the_study_summary_counts_the_trips_on_every_target():
     # a trip that ran but did not complete misses "completed"; an error is not compared
     late = _trip(seed=0, status="not completed: timeout", completed=False)
     assert T.missed(late, rows[0]) == ("completed",) and T.missed(rows[-1], rows[2]) is None
+
+
+def test_a_negative_soc_corrected_baseline_keeps_the_sign_of_the_change():
+    """A long descent that charges the battery past what the fuel burned: the human's SoC-corrected
+    fuel is -11.7 g, the eco's -26.0 g (8.2 g burned against 22.4 g, the same end SoC). The eco
+    is better, so its change is negative (against the magnitude: -122 %), where the ratio read
+    +122 % and missed the fuel target; the suite table's saving and the study's paired saving
+    say the same."""
+    from ecotai.compare import _relative, change_pct
+    from ecotai.study.summary import paired
+
+    base = _trip("baseline", fuel=22.4, fuel_soc_corrected_g=-11.7)
+    eco = _trip(fuel=8.2, fuel_soc_corrected_g=-26.0)
+    fuel_pct, _ = T.changes_pct(eco, base)
+    assert fuel_pct == pytest.approx(100.0 * (-26.0 + 11.7) / 11.7) and fuel_pct < 0
+    assert T.missed(eco, base) == ()
+    assert T.missed(_trip(fuel=30.0, fuel_soc_corrected_g=-5.0), base) == ("fuel",)  # worse: +57 %
+    assert _relative(base, eco)["corrected_saving_pct"] == pytest.approx(-fuel_pct)
+    assert _relative(base, eco)["fuel_saving_pct"] == pytest.approx(100.0 * (22.4 - 8.2) / 22.4)
+    rows = [{**base, "status": "ok"}, {**eco, "status": "ok"}]
+    saving = paired(rows, "fuel_soc_corrected_g")[("s", "idm", "eco", "gru")]
+    assert saving == [pytest.approx(-fuel_pct)]
+    assert change_pct(1.0, 0.0) is None and change_pct(None, 1.0) is None
+    assert change_pct(110.0, 100.0) == pytest.approx(10.0)  # a positive base: the plain ratio

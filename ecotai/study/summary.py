@@ -20,6 +20,7 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
+from ecotai.compare import change_pct
 from ecotai.targets import pair_key, with_misses
 
 #: keys of one summary entry in ``--json`` (exactly the issue's)
@@ -73,15 +74,16 @@ def mean_ci95(values: Iterable[float | None]) -> tuple[float | None, float | Non
 
 
 def paired(rows: list[dict], key: str, relative_to: str = "saving") -> dict[tuple, list[float]]:
-    """Per group: the paired relative change of ``key`` against the baseline with the same coordinates [%]."""
+    """Per group: the paired relative change of ``key`` against the baseline with the same
+    coordinates [%] (``ecotai.compare.change_pct``; a saving is its negative)."""
     base = {pair_key(r): r for r in rows if r["controller"] == "baseline" and r.get("status") == "ok"}
     out: dict[tuple, list[float]] = {}
     for r in rows:
         b = base.get(pair_key(r))
-        if r.get("status") != "ok" or b is None or r.get(key) is None or not b.get(key):
+        ch = None if r.get("status") != "ok" or b is None else change_pct(r.get(key), b.get(key))
+        if ch is None:
             continue
-        d = (b[key] - r[key]) if relative_to == "saving" else (r[key] - b[key])
-        out.setdefault(_group(r), []).append(100.0 * d / b[key])
+        out.setdefault(_group(r), []).append(-ch if relative_to == "saving" else ch)
     return out
 
 
