@@ -88,6 +88,45 @@ def test_a_slow_turn_keeps_the_floor_elsewhere_and_is_not_free_itself():
     assert np.all(plan.speed_mps[before] >= slow.standing.floor_mps - 1e-9)
 
 
+def _junction_planner():
+    """A signal at 300 m whose stop line starts a 9 m turn at 6.5 m/s (a junction's internal
+    lane, as imported networks have them), the next signal at 400 m."""
+    route = RouteData(length_m=600.0, segments=((0.0, 300.0, 14.0, 0.0), (300.0, 309.0, 6.5, 0.0),
+                                                (309.0, 600.0, 14.0, 0.0)), signals_m=(300.0, 400.0))
+    model = vehicle_stage_model(VEH)
+    lt = plan_longterm(route, model, PS, 0.55, vehicle_soc_bounds(VEH), vehicle_bsg_limits_nm(VEH),
+                       solver=kref.solve_longterm)
+    return Planner(lt, model, vehicle_standstill_model(VEH), PS, MS, GAP)
+
+
+def test_a_turn_through_a_junction_has_its_own_floor_and_no_stand():
+    """The turn's boundaries (6.5 m/s, below twice the floor) get half their limit as a floor,
+    3 m/s on the 1 m/s grid (``StandingRules.slow_floor_mps``). Standing at 280 m with 40 s of
+    green at 300 m and the next light red until 60 s: the plan drives through the junction and
+    stands at the next red line; with no floor on the turn it stood at the turn's exit, inside
+    the junction, from 17 s to 50 s. Red at 300 m: it stops at that line and launches through
+    the turn at 3 m/s or more."""
+    jp = _junction_planner()
+    st = jp.standing
+    pos = jp.lt.route_grid.boundary_position_m
+    turn = (pos >= 300.0 - 1e-6) & (pos <= 309.0 + 1e-6)
+    assert st.levels_mps == [4.0, 3.0] and np.all(st.slow_floor_mps[turn] == 3.0)
+    assert not st.slow_floor_mps[~turn].any()
+    nxt = 400.0 - PS.stop_setback_m
+    green = [SignalInfo(300.0, ((0.0, 40.0),)), SignalInfo(400.0, ((60.0, 100.0),))]
+    plan = dp(jp.plan(0.0, 280.0, 0.0, 0.55, green, None, ()))
+    inside = (plan.position_m >= 300.0 - 1e-6) & (plan.position_m <= 309.0 + 1e-6)
+    assert inside.any() and np.all(plan.speed_mps[inside] >= 3.0 - 1e-9)
+    k = int(np.argmin(np.abs(plan.position_m - nxt)))
+    assert plan.speed_mps[k] == 0.0 and plan.depart_s[k] >= 60.0 - 1e-9  # it waits at the red line
+    red = [SignalInfo(300.0, ((30.0, 70.0),)), SignalInfo(400.0, ((30.0, 100.0),))]
+    plan = dp(jp.plan(0.0, 250.0, 8.0, 0.55, red, None, ()))
+    k = int(np.argmin(np.abs(plan.position_m - (300.0 - PS.stop_setback_m))))
+    assert plan.speed_mps[k] == 0.0 and plan.depart_s[k] >= 30.0 - 1e-9
+    after = (plan.position_m > 300.0 + 1e-6) & (plan.position_m <= 309.0 + 1e-6)
+    assert after.any() and np.all(plan.speed_mps[after] >= 3.0 - 1e-9)
+
+
 def test_a_boundary_too_close_after_a_stop_line_for_a_launch_to_the_floor_is_not_free(mpc):
     """A stage of 4 m after a stop line is shorter than a launch from standstill to the floor
     speed at the comfort acceleration (3.5^2 / (2 x 1.5) = 4.1 m): that boundary is not free

@@ -77,14 +77,16 @@ class Planner:
         t, g = plan.tables, plan.grids
         self.standing = StandingRules(plan, settings, planner, gap)
         self.kinematic = KinematicStop(plan.route_grid, settings, planner, gap, self.th)
-        j = np.arange(len(g.v_grid))[:, None] + g.offset_min + np.arange(g.no)[None, :]
-        into = self.standing.unfree_speed[np.clip(j, 0, len(g.v_grid) - 1)][None, :, :, None]
+        j = np.clip(np.arange(len(g.v_grid))[:, None] + g.offset_min + np.arange(g.no)[None, :], 0, len(g.v_grid) - 1)
         self._cost = t.stage_cost
         self._cost_blocked = np.where(np.isfinite(self._cost),
                                       stage_cost(settings, t.stage_fuel_g, t.stage_dt[..., None], time_weight=wb),
                                       np.inf)
-        self._cost_free = np.where(into, np.inf, self._cost)
-        self._cost_blocked_free = np.where(into, np.inf, self._cost_blocked)
+        #: per floor of ``StandingRules.levels_mps``, the profiles without the moves into slower
+        #: speeds (the free-road floor first), and the same of the blocked-horizon costs
+        into = [(g.v_grid < lv - 1e-9)[j][None, :, :, None] for lv in self.standing.levels_mps]
+        self._cost_floored = [np.where(m, np.inf, self._cost) for m in into]
+        self._cost_blocked_floored = [np.where(m, np.inf, self._cost_blocked) for m in into]
         self._wait_blocked = float(stage_cost(settings, fuel_w, planner.dt_grid_s, time_weight=wb))
 
     # ----------------------------------------------------------------- building
@@ -209,31 +211,36 @@ class Planner:
                 self.settings, row.fuel_g, dt_fin, time_weight=ms.blocked_time_weight), np.inf)
         cost_row = self._slack_priced(cost_row, first_len, v0)
         t = lt.tables
-        free, freed = np.zeros(N + 1, bool), False
+        floors, freed = np.zeros(N + 1), False
         on_green = np.zeros(N + 1, bool)
         if floor:
             on_green = self.standing.green_on_arrival(bpos, glob, signals, now_s, x_m, v_mps)
 
-            def free_at(forecast_s: float) -> np.ndarray:
-                return self.standing.free_boundaries(
+            def floors_at(forecast_s: float) -> np.ndarray:
+                return self.standing.floors(
                     bpos, glob, lead, end_fixed=kN < kN_nominal or kN == Ng,
                     lead_at=None if lead is None else (lt_abs - now_s, lp), v0_mps=v0, forecast_s=forecast_s,
                     green=on_green)
-            free = free_at(0.0)
+            floors = floors_at(0.0)
             if trust_forecast and lead is not None:
-                told = free_at(len(np.asarray(lead.pred_speed_mps)) * lead.pred_dt_s)
-                freed = bool((told & ~free).any())
-                free = told
+                told = floors_at(len(np.asarray(lead.pred_speed_mps)) * lead.pred_dt_s)
+                freed = bool(((told > 0) & ~(floors > 0)).any())
+                floors = told
+        free = floors > 0  # floored: no wait, no move below the boundary's floor
         if free[1]:
-            cost_row = np.where(self.standing.unfree_speed[:, None], np.inf, cost_row)
+            cost_row = np.where((g.v_grid < floors[1] - 1e-9)[:, None], np.inf, cost_row)
         cost_row = self._sail_transition(cost_row, row, sailing)
         c0, d0, dt0, b0 = self.first.as_profile(i0, cost_row, row)
         base = self._cost_blocked if blocked else self._cost
         P = t.stage_cost.shape[0]
-        if free.any():  # a second copy of the profiles, without the moves into unfree speeds
-            base = np.concatenate([base, self._cost_blocked_free if blocked else self._cost_free])
-            rest_prof = rest_prof + P * free[2:N + 1]
-            dsoc_all, dt_all, bsg_all = (np.concatenate([a, a]) for a in (t.stage_dsoc, t.stage_dt, t.stage_bsg_nm))
+        if free.any():  # a copy of the profiles per floor, without the moves below it
+            copies = self._cost_blocked_floored if blocked else self._cost_floored
+            base = np.concatenate([base, *copies])
+            level = np.array([0 if f <= 0 else 1 + int(np.argmin(np.abs(np.asarray(self.standing.levels_mps) - f)))
+                              for f in floors[2:N + 1]], dtype=np.int32)
+            rest_prof = rest_prof + P * level
+            dsoc_all, dt_all, bsg_all = (np.concatenate([a] * (1 + len(copies)))
+                                         for a in (t.stage_dsoc, t.stage_dt, t.stage_bsg_nm))
         else:
             dsoc_all, dt_all, bsg_all = t.stage_dsoc, t.stage_dt, t.stage_bsg_nm
         stage_cost_all = np.concatenate([base, c0])

@@ -42,6 +42,18 @@ class StandingRules:
         #: limit itself stays plannable. Why per boundary: one 3.65 m/s U-turn used to halve the
         #: floor for the whole route, and the plan crawled at 2-2.5 m/s towards reds far from it.
         self.slow_limit = np.asarray(plan.route_grid.limit_cap_mps) < 2.0 * floor - 1e-9
+        #: [N+1] the floor of a slow-limit boundary: the largest grid speed not above half its
+        #: limit [m/s] (0: none). Why: a slow limit explains driving below the floor, not
+        #: standing or crawling; a boundary with no floor at all let the plan stand inside a
+        #: junction (the exit of a 6.5 m/s turn, 9 m past the stop line) and crawl through it
+        #: at 1.3 m/s to time the next red, 65 m on. Half the limit leaves the limit plannable.
+        lim = np.asarray(plan.route_grid.limit_cap_mps, float)
+        idx = np.searchsorted(g.v_grid, np.minimum(lim / 2.0, floor) + 1e-9) - 1
+        self.slow_floor_mps = np.where(self.slow_limit & (idx >= 1) & (floor > 0),
+                                       g.v_grid[np.clip(idx, 0, len(g.v_grid) - 1)], 0.0)
+        #: the floors a boundary can have, the free-road floor first [m/s]
+        self.levels_mps = ([self.floor_mps] if floor > 0 else []) + sorted(
+            {float(v) for v in self.slow_floor_mps if v > 0})
 
     def free_start(self, x_m: float, now_s: float, signals: list[SignalInfo], lead: LeadForecast | None,
                     served_stops: tuple[int, ...],
@@ -153,7 +165,20 @@ class StandingRules:
                          end_fixed: bool, lead_at: tuple[np.ndarray, np.ndarray] | None = None,
                          v0_mps: float | None = None, forecast_s: float = 0.0,
                          green: np.ndarray | None = None) -> np.ndarray:
-        """[N+1] the horizon's free boundaries (``PlannerSettings.free_min_speed_mps``): not the
+        """[N+1] the horizon's free boundaries (``floors`` at the free-road floor)."""
+        f = self.floors(bpos, glob, lead, end_fixed, lead_at, v0_mps, forecast_s, green)
+        return (f > 0) & (f >= self.floor_mps - 1e-9)
+
+    def floors(self, bpos: np.ndarray, glob: np.ndarray, lead: LeadForecast | None,
+               end_fixed: bool, lead_at: tuple[np.ndarray, np.ndarray] | None = None,
+               v0_mps: float | None = None, forecast_s: float = 0.0,
+               green: np.ndarray | None = None) -> np.ndarray:
+        """[N+1] the least speed a plan may pass each boundary at [m/s] (0: none; a floored
+        boundary allows no wait). The free boundaries get the free-road floor; the boundaries
+        that are free but for a slow limit (``slow_limit``: a turn through a junction) get their
+        own, ``slow_floor_mps``, under the same exceptions (the lead's reach, a horizon end
+        fixed, a launch or a stop too short), each taken from the speed of the neighbour it
+        launches from or stops at. The free boundaries (``PlannerSettings.free_min_speed_mps``): not the
         start, no signal's or stop sign's set-back boundary, none whose speed limit is below twice
         the floor (``slow_limit``), not a horizon end the lead or the route fixes (``end_fixed``),
         and short of the lead's rear less d0, the gap margin, the
@@ -174,13 +199,17 @@ class StandingRules:
         through a green 12 m ahead, launching behind a queue)."""
         free = np.zeros(len(bpos), bool)
         if not self.unfree_speed.any():
-            return free
+            return np.zeros(len(bpos))
         rg = self.lt.route_grid
         free[1:] = ~np.isin(glob[1:], rg.stop_boundaries + rg.signal_boundaries)
         k = glob[1:]
-        free[1:] &= ~np.where(k >= 0, self.slow_limit[np.clip(k, 0, len(self.slow_limit) - 1)], False)
+        kc = np.clip(k, 0, len(self.slow_limit) - 1)
+        slow = np.zeros(len(bpos))
+        slow[1:] = np.where(free[1:] & (k >= 0) & self.slow_limit[kc], self.slow_floor_mps[kc], 0.0)
+        free[1:] &= ~np.where(k >= 0, self.slow_limit[kc], False)
         if end_fixed:
             free[-1] = False
+            slow[-1] = 0.0
         if lead is not None:
             k = glob[glob >= 0]
             v_top = float(np.max(rg.limit_cap_mps[k])) if len(k) else float(np.max(rg.limit_cap_mps))
@@ -200,25 +229,31 @@ class StandingRules:
                 # within the forecast's own horizon, the lead explains no crawl
                 exempt &= t_min > forecast_s
             free &= ~exempt
+            slow[exempt] = 0.0
         if green is not None:
             free |= green
+            slow[green] = 0.0
         # a boundary closer to a stop (or to a start slower than the floor) than a launch to / a
-        # stop from the floor speed needs at the comfort bounds is not free: the floor would
-        # leave no plan there. A start at the floor speed or faster needs no launch (the rule
-        # let the DP stop at the boundary just ahead of an ego rolling at the floor)
-        ps, vf2 = self.settings, self.floor_mps ** 2
-        launch, stop = vf2 / (2 * ps.accel_max_mps2), vf2 / (2 * ps.decel_max_mps2)
+        # stop from its floor needs at the comfort bounds, from / to the neighbour's floor, loses
+        # its floor: the floor would leave no plan there. A start at the floor speed or faster
+        # needs no launch (the rule let the DP stop at the boundary just ahead of an ego rolling
+        # at the floor). A slow floor counts as the neighbour's: a green line's set-back
+        # boundary 2 m before the first boundary of a turn kept no floor while the turn had none,
+        # and the plan stood at that green line
+        ps = self.settings
+        f = np.where(free, self.floor_mps, slow)
+        f[0] = self.floor_mps if v0_mps is not None and v0_mps >= self.floor_mps - 1e-9 else 0.0
         gaps = np.diff(bpos)
-        free[0] = v0_mps is not None and v0_mps >= self.floor_mps - 1e-9
         changed = True
         while changed:
-            after = free[1:] & ~free[:-1] & (gaps < launch)
-            before = free[:-1] & ~free[1:] & (gaps < stop)
+            lo, hi = f[:-1], f[1:]
+            after = (hi > lo) & (gaps < (hi ** 2 - lo ** 2) / (2 * ps.accel_max_mps2))
+            before = (lo > hi) & (gaps < (lo ** 2 - hi ** 2) / (2 * ps.decel_max_mps2))
             changed = bool(after.any() or before.any())
-            free[1:] &= ~after
-            free[:-1] &= ~before
-        free[0] = False
-        return free
+            f[1:][after] = 0.0
+            f[:-1][before] = 0.0
+        f[0] = 0.0
+        return f
 
 
 def line_boundary(rg, sig, setback_m: float) -> int | None:
