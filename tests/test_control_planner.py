@@ -129,6 +129,12 @@ def test_slow_approach_to_a_standing_lead_stops_behind_it(mpc):
     green = SignalInfo(300.0, ((0.0, 240.0),))
     assert stop_point_m(295.0, 2.0, 50.0, lead2, [green], [], 6.0, 2.0, 0.3) == 304.0
     assert stop_point_m(295.0, 2.0, 50.0, lead2, [green], [301.0], 6.0, 2.0, 0.3) == 301.0
+    # rolling at 1.1 m/s 0.01 m short of the red set-back line: no comfortable stop there
+    # (it needed 87 m/s^2, and the plan gave up), the line itself less 0.3 m instead
+    assert stop_point_m(297.99, 1.1, 50.0, None, [red], [], 6.0, 2.0, 0.3, decel_mps2=2.6) == pytest.approx(299.7)
+    assert stop_point_m(290.0, 1.1, 50.0, None, [red], [], 6.0, 2.0, 0.3, decel_mps2=2.6) == 298.0
+    plan = dp(mpc.plan(50.0, 297.99, 1.1, 0.55, [red], None), PlanMode.KINEMATIC_STOP)
+    assert plan.position_m[-1] == pytest.approx(299.7) and plan.speed_mps[-1] == 0.0
 
 
 def test_stop_sign_is_a_stop_unless_served(mpc):

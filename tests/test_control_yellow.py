@@ -87,3 +87,25 @@ def test_a_committed_crossing_keeps_its_margin_only_within_the_yellow(mpc):
     # without a reported yellow the whole margin is released, as before the yellow entry
     bare = SignalInfo(300.0, ((0.0, 30.0),))
     assert w.committed(bare, 0.0, 10.0, 20.0, planned_cross_s=29.8).green_windows == ((0.0, 30.5),)
+
+
+def test_a_slow_roll_onto_the_set_back_line_at_the_yellows_end_stops(mpc):
+    """A 3 s yellow ending in 1.1 s; the ego rolls at 1.25 m/s 0.03 m past the set-back line
+    (2 m before the stop line). It cannot stop at the set-back line (the dilemma rule's
+    test), but the legal window holds at the stop line, which it would reach 1.6 s later, in
+    the red: the legal window is not taken, and the plan is a stop short of the stop line (it
+    took the window and crossed 0.1 s into the red). At 14.8 m/s, 30 m out, the window ends
+    only the 0.14 s the set-back takes earlier."""
+    w = _windows(mpc, 2.0)
+    now, setback = 100.0, PS.stop_setback_m
+    sig = SignalInfo(300.0, ((now - 20.0, now - 1.9), (now + 60.0, now + 90.0)),
+                     ((now - 20.0, now + 1.1), (now + 60.0, now + 94.0)))
+    x = 300.0 - setback + 0.03
+    entry = w.into_yellow(sig)
+    assert entry.green_windows[0] == (now - 20.0, pytest.approx(now + 0.1))
+    assert w.committed(entry, x, 1.25, now).green_windows == entry.green_windows
+    fast = w.committed(entry, 300.0 - setback - 30.0, 14.8, now).green_windows
+    assert fast[0] == (now - 20.0, pytest.approx(now + 1.1 - setback / 14.8))
+    res = mpc.plan(now, x, 1.25, 0.55, [sig], None)
+    assert res.mode is PlanMode.KINEMATIC_STOP, (res.mode, res.reason)
+    assert res.trajectory.position_m[-1] < 300.0 and res.trajectory.speed_mps[-1] == 0.0

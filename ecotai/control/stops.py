@@ -33,15 +33,18 @@ def crept_to_closed_line(x_m: float, now_s: float, signals: list[SignalInfo], se
 
 def stop_point_m(x_m: float, v_mps: float, now_s: float, lead: LeadForecast | None,
                  signals: list[SignalInfo], stop_boundaries_m, d_behind_m: float,
-                 setback_m: float, crept_stop_m: float) -> float:
+                 setback_m: float, crept_stop_m: float, decel_mps2: float = math.inf) -> float:
     """Where a kinematic stop must end: ``d_behind_m`` behind the standing lead, or at the
     first red signal line (less ``setback_m``; ``crept_stop_m`` once the ego is past the
-    set-back) or unserved stop boundary on the way [m]."""
+    set-back, or closer to it than a stop at ``decel_mps2`` needs) or unserved stop boundary
+    on the way [m]. Why the second: rolling at 1.1 m/s 0.01 m short of the set-back, the stop
+    there needed 87 m/s^2 and the plan gave up (``no_plan``), with the line itself 2 m on."""
     stop = math.inf if lead is None else lead.position_m - d_behind_m
+    reach = v_mps * v_mps / (2.0 * decel_mps2) if decel_mps2 > 0 else math.inf
     for sig in signals:
         line = sig.position_m - setback_m
-        if line <= x_m < sig.position_m:
-            line = max(x_m, sig.position_m - crept_stop_m)  # crept past the set-back: the line itself
+        if line - reach < x_m < sig.position_m:
+            line = max(x_m, line, sig.position_m - crept_stop_m)  # crept to the set-back: the line itself
         if not x_m <= line < stop:
             continue
         eta = now_s + 2 * (line - x_m) / max(v_mps, 0.1)
@@ -88,7 +91,8 @@ class KinematicStop:
             rg = self.rg
             unserved = [float(rg.boundary_position_m[k]) for k in rg.stop_boundaries if k not in served_stops]
             stop = stop_point_m(x_m, v_mps, now_s, lead, signals, unserved, self.gap.d0_m + ms.gap_margin_m,
-                                self.settings.stop_setback_m, self.th.crept_stop_m)
+                                self.settings.stop_setback_m, self.th.crept_stop_m,
+                                self.settings.decel_max_mps2 * ms.first_stage_slack)
             d = stop - x_m
             decel = v_mps * v_mps / (2 * d) if d > 0 else math.inf
             if not decel <= self.settings.decel_max_mps2 * ms.first_stage_slack:

@@ -110,7 +110,9 @@ class SignalWindows:
         """``sig`` with the windows in which the plan may cross it (absolute [s]): its green
         windows, but while the ego cannot stop before its set-back line within the first stage's
         comfort deceleration (``decel_max_mps2`` × ``first_stage_slack``) from its present speed,
-        the legal window it is in now (green and the yellow after it) replaces the current green.
+        the legal window it is in now (green and the yellow after it) replaces the current green,
+        ending earlier by the time the present speed takes over the set-back (none when that
+        end has passed: a slow roll there can stop at the line itself).
         Why: a green that closes 3 s ahead of an ego 41 m out at 14.8 m/s can neither be made
         nor comfortably stopped for — the dilemma zone; entering on the yellow is legal and is
         what a driver does, and without it the step had no plan and the emergency fallback
@@ -141,6 +143,13 @@ class SignalWindows:
             return sig
         la, lb = now[0]
         later = [w for w in sig.green_windows if w[0] >= lb]
+        # the legal window holds at the stop line, the plan's windows at the set-back line
+        # before it: a crossing there at the present speed reaches the line this much later.
+        # Why: rolling at 1.25 m/s onto the set-back line 1.1 s before a 3 s yellow ended, the
+        # ego took the yellow and reached the stop line 0.1 s into the red
+        lb = lb - self.settings.stop_setback_m / max(v, 0.1)
+        if lb <= now_s:
+            return sig
         return dataclasses.replace(sig, green_windows=tuple([(la, lb)] + later))
 
     def rounding_compensated(self, wen: np.ndarray, bpos: np.ndarray, v_ref_mps: float) -> np.ndarray:
