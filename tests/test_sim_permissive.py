@@ -125,3 +125,44 @@ def test_the_eco_car_yields_on_a_permissive_left_turn_of_a_generated_grid(tmp_pa
     s = out.summary
     assert s["status"] == "arrived" and s["collisions"] == 0 and s["red_light_violations"] == 0
     assert s["overrides"].get(PERMISSIVE_YIELD, 0) >= 1
+
+
+def test_an_ego_stopped_with_its_front_just_over_a_yield_line_still_yields(monkeypatch):
+    """Braked to a stop for a priority car (``permissive_stop``), the ego's front crossed the line
+    by 0.1 m: on the junction's internal lane it counted as committed, drove off, and was hit by
+    that car. Within ``YieldParams.hold_m`` of the line and slower than ``hold_mps`` it still
+    yields, held where it stands, until the car has passed; further in, or moving, it is
+    committed."""
+    from ecotai.sim import permissive as PM
+
+    state = {"lane": "A_0", "pos": 98.0, "foes": [Foe("f", 40.0, 13.6)]}
+    veh = SimpleNamespace(
+        getNextTLS=lambda _id: [("J", 3, 100.0 - state["pos"], "g")] if not state["lane"].startswith(":") else [],
+        getNextLinks=lambda _id: [("B_0", False, True, False, ":J_3_0", "g", "l", 10.0)],
+        getLaneID=lambda _id: state["lane"],
+        getLanePosition=lambda _id: state["pos"] if not state["lane"].startswith(":") else state["pos"] - 100.0)
+    lane = SimpleNamespace(getLength=lambda lid: 100.0 if not lid.startswith(":") else 15.0)
+    ls = SimpleNamespace(vehicle=veh, lane=lane, TraCIException=RuntimeError)
+    monkeypatch.setattr(PM, "crossing_length_m", lambda offsets, line: 15.0)
+    monkeypatch.setattr(PM.PermissiveLinks, "_foes", lambda self, ls, j, own, lane: state["foes"])
+    pl = PM.PermissiveLinks(SimpleNamespace(lane_offsets={}), 4.5)
+    line, why = pl.step(ls, 98.0, 3.0)
+    assert line == 100.0 and "f has the right of way" in why
+    state.update(lane=":J_3_0", pos=100.1)  # stopped 0.1 m over the line
+    line, why = pl.step(ls, 100.1, 0.1)
+    assert line == 100.1 and "f has the right of way" in why
+    sup = Supervisor(GapParams(), SafetyParams(), SupervisorSettings(), Thresholds(), (), 5.0, 0.1, 2.0)
+    obs = SimpleNamespace(time_s=10.0, position_m=100.1, speed_mps=0.1, lead=None, stop_cross_traffic=None,
+                          stop_cross_imminent=False, stop_cross_reason=None, speed_limit_mps=13.9, signals=[],
+                          yield_line_m=line, yield_reason=why)
+    out = sup.supervise(obs, 3.0, None, 0.1, None, False)
+    assert out.rule == PERMISSIVE_YIELD and out.target_speed_mps == 0.0
+    state["foes"] = []  # the priority car has passed: go, and from then on committed
+    assert pl.step(ls, 100.1, 0.1) == (None, None)
+    state["foes"] = [Foe("g", 40.0, 13.6)]
+    assert pl.step(ls, 100.3, 0.5) == (None, None)
+    # held again on the approach, then rolled 1.5 m in (or faster than 1 m/s): committed
+    state.update(lane="A_0", pos=98.0)
+    assert pl.step(ls, 98.0, 3.0)[0] == 100.0
+    state.update(lane=":J_3_0", pos=101.5)
+    assert pl.step(ls, 101.5, 0.1) == (None, None)

@@ -28,7 +28,9 @@ Rules, in the order they are checked (the first that applies names the override)
   up to ``SafetyParams.emergency_decel_mps2`` (beyond that it cannot stop and drives on). Why:
   the comfortable profile, rate-limited by the tracker, let an ego that reached a light at its
   green onset at 6 m/s, 5.6 m short of the line, roll past it at 2 m/s, and the rule ends at
-  the line: it turned left into the oncoming car it was to yield to.
+  the line: it turned left into the oncoming car it was to yield to. At the line itself (an ego stopped with its
+  front just over it, which the observation still holds, ``YieldParams.hold_m``) the hold is a
+  ``permissive_yield``, not an emergency.
 - ``stop_approach``: within ``stop_approach_m`` of an unserved stop sign the target is
   capped by a comfortable stopping profile ending ``Thresholds.stop_sign_target_m``
   before the line (also under an emergency: the fallback's own profile may be later).
@@ -216,11 +218,11 @@ class Supervisor:
         limit, why_limit = self.limit_cap(obs.position_m, hold_s)
         cap(limit, SPEED_LIMIT, why_limit)
         line = obs.yield_line_m
-        if line is not None and obs.position_m < line:
+        if line is not None and obs.position_m <= line:  # at the line: held where it stands
             why_yield = obs.yield_reason or "permissive green: yield"
             to_line, v = line - obs.position_m, max(obs.speed_mps, 0.0)
             need = v * v / (2.0 * max(to_line, 1e-3))  # the deceleration that stops it at the line
-            if self.decel_mps2 < need <= self.safety.emergency_decel_mps2:
+            if to_line > 0 and self.decel_mps2 < need <= self.safety.emergency_decel_mps2:
                 target, bsg = min(target, self.braking_cap(0.0, to_line, hold_s, need)), None
                 rule, reason = PERMISSIVE_STOP, (f"{why_yield}; {to_line:.1f} m to the line at {v:.1f} m/s: "
                                                  f"braking at {need:.1f} m/s^2")

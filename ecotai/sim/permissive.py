@@ -58,6 +58,13 @@ class YieldParams:
     """A priority car slower than this is taken to launch at ``foe_accel_mps2`` [m/s]."""
     foe_accel_mps2: float = 2.6
     """Launch acceleration of a standing priority car (SUMO's passenger default) [m/s^2]."""
+    hold_m: float = 1.0
+    """An ego held at a yielding line whose front has rolled at most this far past it, slower
+    than ``hold_mps``, has not entered the conflict area: it still yields, where it stands [m].
+    Why: braked to a stop at the line, the ego's front crossed it by 0.1 m; on the internal
+    lane it counted as committed, drove off and was hit by the priority car it had stopped for."""
+    hold_mps: float = 1.0
+    """See ``hold_m`` [m/s]."""
 
 
 def ego_clear_s(to_line_m: float, speed_mps: float, crossing_m: float, length_m: float, a: float) -> float:
@@ -139,6 +146,8 @@ class PermissiveLinks:
         self.rm, self.length_m, self.p = rm, ego_length_m, params
         self._approaches: dict[str, tuple[str, ...]] = {}
         self._clear: dict[tuple[str, str], float | None] = {}
+        #: (line [m], junction, own internal lane, approach lane, movement) of the last yield
+        self._held: tuple[float, str, str, str, str] | None = None
 
     def _edges(self, ls, junction: str) -> tuple[str, ...]:
         if junction not in self._approaches:
@@ -182,6 +191,17 @@ class PermissiveLinks:
             left = ls.lane.getLength(lane) - ls.vehicle.getLanePosition(S.EGO_ID)
         except ls.TraCIException:
             return None, None
+        held = self._held
+        if lane.startswith(":") and held is not None and 0.0 <= x_m - held[0] <= self.p.hold_m \
+                and v_mps <= self.p.hold_mps:
+            # stopped for a yield with the front just over the line: not in the conflict area yet
+            line, junction, own, approach, movement = held
+            why = must_yield(0.0, v_mps, crossing_length_m(self.rm.lane_offsets, line), self.length_m,
+                             self._foes(ls, junction, own, approach), self.p, movement=movement)
+            if why is None:
+                self._held = None
+            return (x_m, why) if why is not None else (None, None)
+        self._held = None
         dist = yield_distance(tls, links, left, lane.startswith(":"), self.p.watch_m)
         if dist is None or not links:
             return None, None
@@ -190,7 +210,9 @@ class PermissiveLinks:
         if junction is None:
             return None, None
         line = x_m + dist
+        movement = "minor road" if links[0][5] == "m" else "permissive green"
         why = must_yield(dist, v_mps, crossing_length_m(self.rm.lane_offsets, line), self.length_m,
-                         self._foes(ls, junction, own, lane), self.p,
-                         movement="minor road" if links[0][5] == "m" else "permissive green")
+                         self._foes(ls, junction, own, lane), self.p, movement=movement)
+        if why is not None:
+            self._held = (line, junction, own, lane, movement)
         return (line, why) if why is not None else (None, None)
