@@ -1,6 +1,6 @@
 """The study set behind the README's "Where it stands" rows, in one command.
 
-    python scripts/study_set.py /tmp/set --jobs 2                 # all nine, ~55 min on 2 cores
+    python scripts/study_set.py /tmp/set --jobs 2                 # all ten, ~60 min on 2 cores
     python scripts/study_set.py /tmp/set --only suite,rc3131 --json
 
 Each study runs with the command of its README row through the ``ecotai`` CLI, into
@@ -69,6 +69,7 @@ STUDIES = {
     "rc7007": ("random corridors, seed 7007", _generated("random_corridors.py", "--seed", "7007")),
     "rc9009": ("random corridors, seed 9009", _generated("random_corridors.py", "--seed", "9009")),
     "rc3131": ("random corridors, seed 3131", _generated("random_corridors.py", "--seed", "3131")),
+    "turns": ("routes that turn through junctions", _generated("turn_routes.py")),
     "route19": ("route19, departures 0-4",
                 lambda out, name, jobs: ["compare", "--departures", "0-4", "--controllers", "baseline,eco+gru",
                                          "--jobs", str(jobs), "--json", "--no-plots", "--csv",

@@ -9,6 +9,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "study_set.py"
 
 FAKE = """#!{python}
@@ -50,6 +52,23 @@ def test_each_study_runs_its_readme_command_and_the_counts_add_up(tmp_path):
     assert rc[0] == "study" and rc[1] == str(out / "rc3131-scenarios" / "study.toml")
     assert len(list((out / "rc3131-scenarios").glob("rc_*.toml"))) == 14
     assert (out / "suite.json").exists() and (out / "krauss.log").exists()
+
+
+@pytest.mark.sumo
+def test_the_turn_routes_are_imported_for_their_study(tmp_path):
+    """scripts/turn_routes.py through the set: the eight routes imported (SUMO's grid6, square and
+    kuehne networks, five netgenerate ones), their study run on them."""
+    exe, log = _fake(tmp_path)
+    out = tmp_path / "set"
+    p = subprocess.run([sys.executable, str(SCRIPT), str(out), "--only", "turns", "--ecotai", str(exe), "--json"],
+                       capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr
+    (call,) = [json.loads(line) for line in log.read_text().splitlines()]
+    assert call[:2] == ["study", str(out / "turns-scenarios" / "study.toml")]
+    names = sorted(f.stem for f in (out / "turns-scenarios").glob("turn_*.toml"))
+    assert names == sorted(f"turn_{n}" for n in ("grid6", "square", "kuehne", "g5tl", "g4inc", "spider", "rand",
+                                                  "g5act"))
+    assert "lane change" in (out / "turns-scenarios" / "turn_g5tl.import.err").read_text()
 
 
 def test_an_unknown_study_is_named():
