@@ -48,6 +48,33 @@ NETWORKS: dict[str, tuple[list[str], tuple[str, str | None, str]]] = {
 }
 
 
+def import_route(net: Path, frm: str, to: str, toml: Path, via: str | None = None) -> None:
+    """``ecotai scenario import`` of one route into ``toml``, its warnings into ``NAME.import.err``
+    beside it; a failed import stops the script, naming the route."""
+    cmd = [sys.executable, "-c", "from ecotai.cli.main import main; main()", "scenario", "import",
+           str(net), f"--from={frm}", f"--to={to}", "--out", str(toml)] + ([f"--via={via}"] if via else [])
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    toml.with_suffix(".import.err").write_text(r.stderr)
+    if r.returncode != 0:
+        raise SystemExit(f"{toml.stem}: import failed (exit {r.returncode}): {r.stderr.strip()[-400:]}")
+
+
+def study_cli(doc: str, table: dict, build_fn, study_name: str) -> None:
+    """The scripts' command line: OUT and ``--only`` (a subset of ``table``'s names), the
+    scenarios ``build_fn(out, names)`` writes, and ``OUT/study.toml`` over them."""
+    ap = argparse.ArgumentParser(description=doc.split("\n\n")[0])
+    ap.add_argument("out", type=Path, help="folder for the networks, scenarios and study.toml")
+    ap.add_argument("--only", default=",".join(table), help=f"comma-separated subset of {','.join(table)}")
+    args = ap.parse_args()
+    names = [n for n in args.only.split(",") if n]
+    unknown = [n for n in names if n not in table]
+    if unknown:
+        raise SystemExit(f"--only: unknown name(s) {', '.join(unknown)} (allowed: {', '.join(table)})")
+    tomls = build_fn(args.out, names)
+    (args.out / "study.toml").write_text(baseline_eco_study_toml(study_name, tomls))
+    print(f"{len(tomls)} scenarios and study.toml in {args.out}")
+
+
 def build(out: Path, names: list[str]) -> list[Path]:
     """Write ``NAME.net.xml`` and ``NAME.toml`` into ``out`` for each name; returns the TOMLs."""
     from ecotai.sim.network import find_binary
@@ -60,29 +87,14 @@ def build(out: Path, names: list[str]) -> list[Path]:
         net = out / f"{name}.net.xml"
         subprocess.run([netgen, *opts, "-o", str(net)], check=True, capture_output=True, text=True)
         toml = out / f"{name}.toml"
-        cmd = [sys.executable, "-c", "from ecotai.cli.main import main; main()", "scenario", "import",
-               str(net), f"--from={frm}", f"--to={to}", "--out", str(toml)] + ([f"--via={via}"] if via else [])
-        r = subprocess.run(cmd, capture_output=True, text=True)
-        (out / f"{name}.import.err").write_text(r.stderr)
-        if r.returncode != 0:
-            raise SystemExit(f"{name}: import failed (exit {r.returncode}): {r.stderr.strip()[-400:]}")
+        import_route(net, frm, to, toml, via)
         tomls.append(toml.resolve())
         print(f"{name}: {toml}")
     return tomls
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("out", type=Path, help="folder for the networks, scenarios and study.toml")
-    ap.add_argument("--only", default=",".join(NETWORKS), help=f"comma-separated subset of {','.join(NETWORKS)}")
-    args = ap.parse_args()
-    names = [n for n in args.only.split(",") if n]
-    unknown = [n for n in names if n not in NETWORKS]
-    if unknown:
-        raise SystemExit(f"--only: unknown network(s) {', '.join(unknown)} (allowed: {', '.join(NETWORKS)})")
-    tomls = build(args.out, names)
-    (args.out / "study.toml").write_text(baseline_eco_study_toml("generated-networks", tomls))
-    print(f"{len(tomls)} scenarios and study.toml in {args.out}")
+    study_cli(__doc__, NETWORKS, build, "generated-networks")
 
 
 if __name__ == "__main__":

@@ -19,8 +19,6 @@ The import's warnings go to ``OUT/NAME.import.err``. Needs SUMO's ``netgenerate`
 
 from __future__ import annotations
 
-import argparse
-import subprocess
 import sys
 from pathlib import Path
 
@@ -28,9 +26,9 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
 from generated_networks import build as build_generated  # noqa: E402
+from generated_networks import import_route, study_cli  # noqa: E402
 
 from ecotai.paths import sumo_file  # noqa: E402
-from ecotai.study.spec import baseline_eco_study_toml  # noqa: E402
 
 #: name -> (network: a SUMO_HOME-relative file, or a name of generated_networks.NETWORKS; from; to)
 ROUTES: dict[str, tuple[str, str, str]] = {
@@ -43,15 +41,6 @@ ROUTES: dict[str, tuple[str, str, str]] = {
     "rand": ("rand", "-1404", "299"),
     "g5act": ("g5act", "C4C3", "right0E0"),
 }
-
-
-def _import(net: Path, frm: str, to: str, toml: Path, err: Path) -> None:
-    cmd = [sys.executable, "-c", "from ecotai.cli.main import main; main()", "scenario", "import",
-           str(net), f"--from={frm}", f"--to={to}", "--out", str(toml)]
-    r = subprocess.run(cmd, capture_output=True, text=True)
-    err.write_text(r.stderr)
-    if r.returncode != 0:
-        raise SystemExit(f"{toml.stem}: import failed (exit {r.returncode}): {r.stderr.strip()[-400:]}")
 
 
 def build(out: Path, names: list[str]) -> list[Path]:
@@ -70,24 +59,14 @@ def build(out: Path, names: list[str]) -> list[Path]:
         else:
             net = out / "networks" / f"{source}.net.xml"
         toml = out / f"turn_{name}.toml"
-        _import(net, frm, to, toml, out / f"turn_{name}.import.err")
+        import_route(net, frm, to, toml)
         tomls.append(toml.resolve())
         print(f"{name}: {toml}")
     return tomls
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("out", type=Path, help="folder for the networks, scenarios and study.toml")
-    ap.add_argument("--only", default=",".join(ROUTES), help=f"comma-separated subset of {','.join(ROUTES)}")
-    args = ap.parse_args()
-    names = [n for n in args.only.split(",") if n]
-    unknown = [n for n in names if n not in ROUTES]
-    if unknown:
-        raise SystemExit(f"--only: unknown route(s) {', '.join(unknown)} (allowed: {', '.join(ROUTES)})")
-    tomls = build(args.out, names)
-    (args.out / "study.toml").write_text(baseline_eco_study_toml("turn-routes", tomls))
-    print(f"{len(tomls)} scenarios and study.toml in {args.out}")
+    study_cli(__doc__, ROUTES, build, "turn-routes")
 
 
 if __name__ == "__main__":
