@@ -236,8 +236,8 @@ class Planner:
         if free.any():  # a copy of the profiles per floor, without the moves below it
             copies = self._cost_blocked_floored if blocked else self._cost_floored
             base = np.concatenate([base, *copies])
-            level = np.array([0 if f <= 0 else 1 + int(np.argmin(np.abs(np.asarray(self.standing.levels_mps) - f)))
-                              for f in floors[2:N + 1]], dtype=np.int32)
+            fl, lv = floors[2:N + 1], np.asarray(self.standing.levels_mps)
+            level = np.where(fl > 0, 1 + np.argmin(np.abs(fl[:, None] - lv[None, :]), axis=1), 0).astype(np.int32)
             rest_prof = rest_prof + P * level
             dsoc_all, dt_all, bsg_all = (np.concatenate([a] * (1 + len(copies)))
                                          for a in (t.stage_dsoc, t.stage_dt, t.stage_bsg_nm))

@@ -197,19 +197,17 @@ class StandingRules:
         join the mask before the launch and stop margins below, so a boundary just short of a
         green line is not held back as if the ego might stop at that line (it crawled at 2 m/s
         through a green 12 m ahead, launching behind a queue)."""
-        free = np.zeros(len(bpos), bool)
+        f = np.zeros(len(bpos))
         if not self.unfree_speed.any():
-            return np.zeros(len(bpos))
+            return f
         rg = self.lt.route_grid
-        free[1:] = ~np.isin(glob[1:], rg.stop_boundaries + rg.signal_boundaries)
         k = glob[1:]
         kc = np.clip(k, 0, len(self.slow_limit) - 1)
-        slow = np.zeros(len(bpos))
-        slow[1:] = np.where(free[1:] & (k >= 0) & self.slow_limit[kc], self.slow_floor_mps[kc], 0.0)
-        free[1:] &= ~np.where(k >= 0, self.slow_limit[kc], False)
+        slow = (k >= 0) & self.slow_limit[kc]
+        f[1:] = np.where(np.isin(k, rg.stop_boundaries + rg.signal_boundaries), 0.0,
+                         np.where(slow, self.slow_floor_mps[kc], self.floor_mps))
         if end_fixed:
-            free[-1] = False
-            slow[-1] = 0.0
+            f[-1] = 0.0
         if lead is not None:
             k = glob[glob >= 0]
             v_top = float(np.max(rg.limit_cap_mps[k])) if len(k) else float(np.max(rg.limit_cap_mps))
@@ -228,11 +226,9 @@ class StandingRules:
                 # the forecast keeps the lead ahead of a drive at the floor: where the ego gets
                 # within the forecast's own horizon, the lead explains no crawl
                 exempt &= t_min > forecast_s
-            free &= ~exempt
-            slow[exempt] = 0.0
+            f[exempt] = 0.0
         if green is not None:
-            free |= green
-            slow[green] = 0.0
+            f[green] = self.floor_mps
         # a boundary closer to a stop (or to a start slower than the floor) than a launch to / a
         # stop from its floor needs at the comfort bounds, from / to the neighbour's floor, loses
         # its floor: the floor would leave no plan there. A start at the floor speed or faster
@@ -241,7 +237,6 @@ class StandingRules:
         # boundary 2 m before the first boundary of a turn kept no floor while the turn had none,
         # and the plan stood at that green line
         ps = self.settings
-        f = np.where(free, self.floor_mps, slow)
         f[0] = self.floor_mps if v0_mps is not None and v0_mps >= self.floor_mps - 1e-9 else 0.0
         gaps = np.diff(bpos)
         changed = True
