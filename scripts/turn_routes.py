@@ -1,13 +1,16 @@
-"""Import eight routes that turn through signalized junctions, and write a study over them:
+"""Import nine routes that turn through signalized junctions, and write a study over them:
 grids and small networks where a block is 60-100 m long and every junction is a turn
 through an internal lane at 6.5 m/s or less, or a left turn on a permissive green.
 
-Three networks SUMO ships (``tools/game/``: grid6, square, kuehne) and five of
+Four networks SUMO ships (``tools/game/``: grid6, square, kuehne; RiLSA example 2, a double
+junction whose second half yields to the cross street on an uncontrolled link) and five of
 ``scripts/generated_networks.py`` (g5tl, g4inc, spider, rand, g5act, built here with the same
 netgenerate options). The routes were drawn at random (seed 11, 1.2-2.5 km and at least three
 lights on the generated ones, the longest with the most lights on SUMO's) in the fifteenth
 session, when the controller was judged on them first, and several are drivable only thanks to
-the importer's lane route (``lanes.lane_route``): their shortest path needs a lane change.
+the importer's lane route (``lanes.lane_route``): their shortest path needs a lane change. The
+RiLSA route (the only em -> ms left turn of that network) came from a random draw over SUMO's
+other networks in the sixteenth session.
 ``OUT/study.toml`` runs the baseline and eco + GRU-ED on each, departures 0 and 1, one seed,
 the IDM driver:
 
@@ -40,6 +43,8 @@ ROUTES: dict[str, tuple[str, str, str]] = {
     "spider": ("spider", "C5C4", "B5B6"),
     "rand": ("rand", "-1404", "299"),
     "g5act": ("g5act", "C4C3", "right0E0"),
+    # added in the sixteenth session: the eco car was hit in the second half of this junction
+    "rilsa2": ("tools/sumolib/scenario/scenarios/RealWorld/RiLSA_example2/rilsa2.net.xml", "em", "ms"),
 }
 
 

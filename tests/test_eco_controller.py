@@ -504,3 +504,16 @@ def test_a_lead_that_reaches_a_green_at_its_speed_is_forecast_through_it():
     assert forecast(((0.0, 17.0),))[-1] == pytest.approx(5.0)  # ends within the margin of the arrival
     assert forecast(green, with_spat=False)[-1] == pytest.approx(5.0)
     assert forecast(green, margin=None)[-1] == pytest.approx(5.0)
+
+
+def test_a_signal_that_shows_no_green_during_the_trips_is_refused_for_that():
+    """SUMO's A10KW game network starts its lights with 20018 s of red: no trip meets a green.
+    The refusal names the signal's program and the trips' span; it used to quote the green's
+    length as too short for the crossing margins."""
+    sc = mini()
+    sig = dataclasses.replace(sc.signals[0], cycle_s=40000.0, green_s=10000.0, yellow_s=4.0,
+                              red_s=29996.0, offset_s=-20018.0)
+    with pytest.raises(EcotaiError, match=r"signals\[0\] \(offset_s\) shows the route no green during "
+                                          r"the trips \(0 to \d+ s") as e:
+        check_scenario(dataclasses.replace(sc, signals=(sig,), max_trip_s=1800.0), FAST)
+    assert "crossing margins" not in str(e.value)

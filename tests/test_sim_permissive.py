@@ -19,7 +19,7 @@ from ecotai.sim.permissive import (
     foe_arrive_s,
     lane_clear_m,
     must_yield,
-    yield_distance,
+    yield_ahead,
 )
 
 P = YieldParams()
@@ -65,17 +65,64 @@ def test_junction_of_internal_lanes():
     assert _junction_of("C1C2_1") is None
 
 
-def test_yield_distance_for_a_minor_green_and_a_minor_road_link():
+def test_yield_ahead_for_a_minor_green_and_a_minor_road_link():
     link = lambda state: ("C1C2_1", False, True, False, ":C1_12_0", state, "l", 10.0)  # noqa: E731
-    tls = lambda state, d: [("C1", 7, d, state)]  # noqa: E731
-    assert yield_distance(tls("g", 30.0), [link("g")], 30.0, False, 80.0) == 30.0
-    assert yield_distance(tls("G", 30.0), [link("G")], 30.0, False, 80.0) is None  # priority green
-    assert yield_distance(tls("r", 30.0), [link("r")], 30.0, False, 80.0) is None  # red: the plan stops
-    assert yield_distance(tls("g", 120.0), [link("g")], 120.0, False, 80.0) is None  # not yet
-    assert yield_distance([], [link("m")], 25.0, False, 80.0) == 25.0  # minor road, no light
-    assert yield_distance([], [link("M")], 25.0, False, 80.0) is None
-    assert yield_distance(tls("g", 300.0), [link("m")], 25.0, False, 80.0) == 25.0  # the light is far
-    assert yield_distance(tls("g", 5.0), [link("g")], 5.0, True, 80.0) is None  # inside: committed
+    at = lambda ys: [(y.to_line_m, y.link, y.movement) for y in ys]  # noqa: E731
+    assert at(yield_ahead([link("g")], "A_0", 30.0, False, 80.0)) == [(30.0, 0, "permissive green")]
+    assert yield_ahead([link("G")], "A_0", 30.0, False, 80.0) == ()  # priority green
+    assert yield_ahead([link("r")], "A_0", 30.0, False, 80.0) == ()  # red: the plan stops
+    assert yield_ahead([link("g")], "A_0", 120.0, False, 80.0) == ()  # not yet
+    assert at(yield_ahead([link("m")], "A_0", 25.0, False, 80.0)) == [(25.0, 0, "minor road")]
+    assert yield_ahead([link("M")], "A_0", 25.0, False, 80.0) == ()
+    assert yield_ahead([link("g")], "A_0", 5.0, True, 80.0) == ()  # inside: committed
+
+
+def test_yield_ahead_reads_the_right_of_way_beyond_the_next_junction():
+    """A double junction (RiLSA example 2): a left turn on a permissive green through the first
+    half, 7.8 m inside it, a 3.1 m median lane, then an uncontrolled link shown ``M`` that still
+    yields to the cross street (``lane.getFoes``). Both are found, nearest first; a major link
+    without foes is passed, and a red ends the scan."""
+    rows = [("ins_0", True, True, False, ":0n_2_0", "g", "l", 7.8),
+            ("ms_0", True, True, False, ":0s_0_0", "M", "s", 9.5)]
+    lengths = {"ins_0": 3.1, "ms_0": 500.0}.get
+    foes = lambda frm, to: ("wm_0", "wm_0", "wm_1") if (frm, to) == ("ins_0", "ms_0") else ()  # noqa: E731
+    ys = yield_ahead(rows, "em_2", 20.0, False, 80.0, lane_length=lengths, foes_of=foes)
+    assert [(y.link, y.movement) for y in ys] == [(0, "permissive green"), (1, "right of way")]
+    assert ys[1].to_line_m == pytest.approx(20.0 + 7.8 + 3.1) and ys[1].foe_lanes == ("wm_0", "wm_1")
+    green_first = [rows[0][:5] + ("G",) + rows[0][6:], rows[1]]
+    assert [y.link for y in yield_ahead(green_first, "em_2", 20.0, False, 80.0, lengths, foes)] == [1]
+    red_first = [rows[0][:5] + ("r",) + rows[0][6:], rows[1]]
+    assert yield_ahead(red_first, "em_2", 20.0, False, 80.0, lengths, foes) == ()
+    assert yield_ahead(green_first, "em_2", 75.0, False, 80.0, lengths, foes) == ()  # beyond watch_m
+    assert yield_ahead(green_first, "em_2", 20.0, False, 80.0) == ()  # the next link only
+
+
+def test_a_yield_in_a_double_junction_is_waited_for_at_its_first_line(monkeypatch):
+    """The median between the two halves (3.1 m) cannot hold the 4.5 m ego: a priority car on the
+    cross street, 20 m out at 8.8 m/s, holds it at the first half's line, and the crossing it
+    judges runs through both halves."""
+    from ecotai.sim import permissive as PM
+
+    rows = [("ins_0", True, True, False, ":0n_2_0", "G", "l", 7.8),
+            ("ms_0", True, True, False, ":0s_0_0", "M", "s", 9.5)]
+    veh = SimpleNamespace(getNextLinks=lambda vid: rows if vid == "ego" else [("me_0", False, True, False,
+                                                                                  ":0s_4_0", "g", "s", 12.0)],
+                          getLaneID=lambda vid: "em_2", getLanePosition=lambda vid: 480.0 if vid == "ego" else 480.0,
+                          getSpeed=lambda vid: 8.8)
+    lane = SimpleNamespace(getLength=lambda lid: {"em_2": 500.0, "ins_0": 3.1, "wm_0": 500.0}.get(lid, 50.0),
+                           getFoes=lambda frm, to: ("wm_0",) if (frm, to) == ("ins_0", "ms_0") else (),
+                           getLastStepVehicleIDs=lambda lid: ("x_0_wm.5",) if lid == "wm_0" else ())
+    ls = SimpleNamespace(vehicle=veh, lane=lane, TraCIException=RuntimeError)
+    monkeypatch.setattr(PM, "crossing_length_m", lambda offsets, line: 9.5 if line > 500 else 7.8)
+    monkeypatch.setattr(PM.PermissiveLinks, "_foes", lambda self, ls, j, own, lane: [])
+    monkeypatch.setattr(PM.S, "EGO_ID", "ego")
+    pl = PM.PermissiveLinks(SimpleNamespace(lane_offsets={}), 4.5)
+    line, why = pl.step(ls, 475.0, 10.0)
+    assert line == pytest.approx(495.0)  # the first half's line, 20 m ahead
+    assert why.startswith("right of way: x_0_wm.5 has the right of way")
+    assert pl._held[1] == pytest.approx(9.5 + 7.8 + 3.1)  # through both halves
+    lane.getLastStepVehicleIDs = lambda lid: ()  # the cross street is clear: go
+    assert pl.step(ls, 475.0, 10.0) == (None, None)
 
 
 def test_supervisor_holds_the_ego_short_of_a_permissive_line_while_it_must_yield():
@@ -166,3 +213,32 @@ def test_an_ego_stopped_with_its_front_just_over_a_yield_line_still_yields(monke
     assert pl.step(ls, 98.0, 3.0)[0] == 100.0
     state.update(lane=":J_3_0", pos=101.5)
     assert pl.step(ls, 101.5, 0.1) == (None, None)
+
+
+@pytest.mark.sumo
+def test_the_eco_car_yields_in_the_second_half_of_a_double_junction(tmp_path):
+    """SUMO's RiLSA example 2 splits its junction in two halves 3.1 m apart; the route turns left
+    through the first half on the light and leaves through the second on an uncontrolled link
+    (``M``) that yields to the cross street (``lane.getFoes``). With this trip's seed the eco
+    car, reading only the letters, drove on at 12 m/s and was hit twice by cross cars in the
+    second half; it now waits at the first half's line (``permissive_yield``)."""
+    import dataclasses
+
+    from click.testing import CliRunner
+    from ecotai.cli.main import cli
+
+    from ecotai.controllers import make_controller
+    from ecotai.paths import sumo_file
+    from ecotai.scenario import load_scenario
+    from ecotai.sim.cosim import run_simulation
+
+    net = sumo_file("tools/sumolib/scenario/scenarios/RealWorld/RiLSA_example2/rilsa2.net.xml")
+    if net is None:
+        pytest.skip("the installed SUMO has no RiLSA example 2")
+    toml = tmp_path / "rilsa2.toml"
+    res = CliRunner().invoke(cli, ["scenario", "import", str(net), "--from", "em", "--to", "ms", "--out", str(toml)])
+    assert res.exit_code == 0, res.output
+    scen = dataclasses.replace(load_scenario(toml), seed=738666588)
+    s = run_simulation(scen, make_controller("eco", predictor="gru"), 0).summary
+    assert s["status"] == "arrived" and s["collisions"] == 0 and s["red_light_violations"] == 0
+    assert s["overrides"].get(PERMISSIVE_YIELD, 0) >= 1

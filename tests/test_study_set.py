@@ -56,8 +56,8 @@ def test_each_study_runs_its_readme_command_and_the_counts_add_up(tmp_path):
 
 @pytest.mark.sumo
 def test_the_turn_routes_are_imported_for_their_study(tmp_path):
-    """scripts/turn_routes.py through the set: the eight routes imported (SUMO's grid6, square and
-    kuehne networks, five netgenerate ones), their study run on them."""
+    """scripts/turn_routes.py through the set: the nine routes imported (SUMO's grid6, square,
+    kuehne and RiLSA example 2 networks, five netgenerate ones), their study run on them."""
     exe, log = _fake(tmp_path)
     out = tmp_path / "set"
     p = subprocess.run([sys.executable, str(SCRIPT), str(out), "--only", "turns", "--ecotai", str(exe), "--json"],
@@ -67,7 +67,7 @@ def test_the_turn_routes_are_imported_for_their_study(tmp_path):
     assert call[:2] == ["study", str(out / "turns-scenarios" / "study.toml")]
     names = sorted(f.stem for f in (out / "turns-scenarios").glob("turn_*.toml"))
     assert names == sorted(f"turn_{n}" for n in ("grid6", "square", "kuehne", "g5tl", "g4inc", "spider", "rand",
-                                                  "g5act"))
+                                                  "g5act", "rilsa2"))
     assert "lane change" in (out / "turns-scenarios" / "turn_g5tl.import.err").read_text()
 
 

@@ -132,8 +132,13 @@ def check_scenario(scenario, settings: EcoSettings) -> None:
     t1 = max(scenario.departures_s) + getattr(scenario, "ego_depart_delay_s", 0.0) + scenario.max_trip_s
     for n, s in enumerate(scenario.signals):
         wins = spat.green_windows(s, t0, t1)
+        if not wins:
+            field = "phases" if s.phases else "offset_s"
+            raise EcotaiError(f"{src}: signals[{n}] ({field}) shows the route no green during the trips "
+                              f"({t0:g} to {t1:g} s: departures_s to max_trip_s after the last), so no plan "
+                              f"can cross it (allowed: a green window within that span)")
         full = [b - a for a, b in wins if a > t0 and b < t1] or [b - a for a, b in wins]
-        if not full or max(full) - margins <= 0:
+        if max(full) - margins <= 0:
             what = f"green_s = {s.green_s:g} s" if s.green_s is not None else "its longest green phase"
             raise EcotaiError(f"{src}: signals[{n}] {what}: the green window can never "
                               f"be met with the crossing margins (allowed: > {margins:g} s)")

@@ -11,7 +11,7 @@ foe for it because it registers no approach: on a generated grid the eco car tur
 oncoming car (a collision). The SPaT only says green.
 
 :class:`PermissiveLinks` reads, every control step while a yielding movement of the ego lies
-within ``watch_m`` (:func:`yield_distance`), the vehicles of the junction's other approaches
+within ``watch_m`` (:func:`yield_ahead`), the vehicles of the junction's other approaches
 whose own next link there has the priority, and those inside the junction off the ego's path;
 :func:`must_yield` judges whether one of them can reach its line before the ego has crossed that
 car's lane (``lane_clear_m``: near lanes are crossed first) with its length and a margin. The observation then carries the light's stop line (``Observation.yield_line_m``)
@@ -65,6 +65,10 @@ class YieldParams:
     lane it counted as committed, drove off and was hit by the priority car it had stopped for."""
     hold_mps: float = 1.0
     """See ``hold_m`` [m/s]."""
+    stand_gap_m: float = 1.0
+    """A lane between two junctions shorter than the ego plus this cannot hold it: a yield at the
+    second junction is waited for at the first one's line, and the crossing judged is the whole
+    cluster (a double junction's 3 m median) [m]."""
 
 
 def ego_clear_s(to_line_m: float, speed_mps: float, crossing_m: float, length_m: float, a: float) -> float:
@@ -105,21 +109,58 @@ def must_yield(to_line_m: float, speed_mps: float, crossing_m: float, length_m: 
 YIELD_STATES = ("g", "m")
 #: Link states with the right of way over them (a priority green, a major link, a light that is off).
 PRIORITY_STATES = ("G", "M", "O")
+#: A right-of-way foe (``YieldAhead.foe_lanes``) whose own next link shows this stops there (red).
+CLOSED_STATES = ("r",)
 
 
-def yield_distance(tls, links, lane_left_m: float, on_internal: bool, watch_m: float) -> float | None:
-    """Distance to the stop line where the ego must yield [m], or None: the next light within
-    ``watch_m`` shows its movement a permissive green (``getNextTLS`` rows ``(id, index,
-    distance, state)``), or, with no light that close, the link at the end of its lane is a
-    minor link (``getNextLinks`` rows, state at index 5) and that end is ``lane_left_m`` ahead.
-    None on an internal lane (the ego is inside a junction: committed)."""
+@dataclass(frozen=True)
+class YieldAhead:
+    """The next movement on the ego's route it must yield at (:func:`yield_ahead`)."""
+
+    to_line_m: float
+    """Distance to that movement's own line (the end of the lane it leaves) [m]."""
+    link: int
+    """Its row in ``getNextLinks``."""
+    movement: str
+    """What makes it yield: "permissive green", "minor road" or "right of way" (below)."""
+    foe_lanes: tuple[str, ...] = ()
+    """For "right of way": the lanes that have the right of way over it (``lane.getFoes``)."""
+
+
+def yield_ahead(links, lane: str, lane_left_m: float, on_internal: bool, watch_m: float,
+                lane_length=None, foes_of=None) -> tuple[YieldAhead, ...]:
+    """The movements within ``watch_m`` along the ego's next links (``getNextLinks`` rows:
+    approached lane, ..., internal lane, state at index 5, direction, internal length) that must
+    yield, nearest first: a permissive green (``g``), a minor link (``m``), or a major-looking
+    link (``M``) that SUMO's right of way still makes yield, ``foes_of(from_lane, to_lane)``
+    (``lane.getFoes``) naming lanes over it — the second half of a double junction, whose
+    uncontrolled link inside a light's junction yields to the cross street's green (RiLSA
+    example 2: the eco car, turning left through the first half, was hit in the second). The
+    scan passes priority links (``G``, ``O``, ``M`` without foes) and yielding ones, and ends at
+    any other state (a red or yellow: the plan stops there; a stop sign: the all-way logic).
+    ``lane_length(lane)`` [m] measures the lanes between junctions; without it (or
+    ``foes_of``) only the next link is read. () on an internal lane (the ego is inside a
+    junction: committed)."""
     if on_internal:
-        return None
-    if tls and tls[0][2] <= watch_m:
-        return float(tls[0][2]) if tls[0][3] == "g" else None
-    if links and links[0][5] == "m" and lane_left_m <= watch_m:
-        return float(lane_left_m)
-    return None
+        return ()
+    out, d, frm = [], lane_left_m, lane
+    for k, row in enumerate(links):
+        if d > watch_m:
+            break
+        state = row[5]
+        if state in YIELD_STATES:
+            out.append(YieldAhead(d, k, "minor road" if state == "m" else "permissive green"))
+        elif state not in PRIORITY_STATES:
+            break
+        elif state == "M" and foes_of is not None:
+            foes = tuple(dict.fromkeys(foes_of(frm, row[0])))
+            if foes:
+                out.append(YieldAhead(d, k, "right of way", foes))
+        if lane_length is None or foes_of is None:
+            break
+        d += float(row[7]) + float(lane_length(row[0]))
+        frm = row[0]
+    return tuple(out)
 
 
 def lane_clear_m(ego_end, ego_dir, foe_end, foe_width_m: float) -> float:
@@ -146,8 +187,10 @@ class PermissiveLinks:
         self.rm, self.length_m, self.p = rm, ego_length_m, params
         self._approaches: dict[str, tuple[str, ...]] = {}
         self._clear: dict[tuple[str, str], float | None] = {}
-        #: (line [m], junction, own internal lane, approach lane, movement) of the last yield
-        self._held: tuple[float, str, str, str, str] | None = None
+        self._rights: dict[tuple[str, str], tuple[str, ...]] = {}
+        #: (line [m], crossing [m], junction, own internal lane, approach lane, movement, foe
+        #: lanes, reason) of the last yield
+        self._held: tuple | None = None
 
     def _edges(self, ls, junction: str) -> tuple[str, ...]:
         if junction not in self._approaches:
@@ -181,11 +224,46 @@ class PermissiveLinks:
                 if lane.rsplit("_", 1)[0] != own]
         return out
 
+    def _static_foes(self, ls, frm: str, to: str) -> tuple[str, ...]:
+        """``lane.getFoes(frm, to)``, cached: the incoming lanes with the right of way over the
+        connection (the junction's fixed right of way; () where SUMO has none)."""
+        key = (frm, to)
+        if key not in self._rights:
+            try:
+                self._rights[key] = tuple(ls.lane.getFoes(frm, to))
+            except ls.TraCIException:
+                self._rights[key] = ()
+        return self._rights[key]
+
+    def _lane_foes(self, ls, lanes, have) -> list[Foe]:
+        """The vehicles on ``lanes`` (a right-of-way yield's ``foe_lanes``) within ``foe_watch_m`` of
+        their line whose own next link is not red, except the ids in ``have``; the whole crossing
+        is theirs (``clear_m`` None)."""
+        out = []
+        for foe_lane in lanes:
+            try:
+                vids = ls.lane.getLastStepVehicleIDs(foe_lane)
+                length = ls.lane.getLength(foe_lane)
+            except ls.TraCIException:
+                continue
+            for vid in vids:
+                if vid == S.EGO_ID or vid in have:
+                    continue
+                d = length - ls.vehicle.getLanePosition(vid)
+                nxt = ls.vehicle.getNextLinks(vid)
+                if d <= self.p.foe_watch_m and not (nxt and nxt[0][5] in CLOSED_STATES):
+                    have = have | {vid}
+                    out.append(Foe(vid, d, ls.vehicle.getSpeed(vid)))
+        return out
+
+    def _all_foes(self, ls, junction: str, own: str, approach: str, foe_lanes) -> list[Foe]:
+        foes = self._foes(ls, junction, own, approach)
+        return foes + self._lane_foes(ls, foe_lanes, {f.vehicle_id for f in foes}) if foe_lanes else foes
+
     def step(self, ls, x_m: float, v_mps: float) -> tuple[float | None, str | None]:
         """(route position of the stop line the ego must wait short of, why) now; (None, None) when
-        no yielding movement (``yield_distance``) lies within ``watch_m`` or it may go."""
+        no yielding movement (``yield_ahead``) lies within ``watch_m`` or it may go."""
         try:
-            tls = ls.vehicle.getNextTLS(S.EGO_ID)
             links = ls.vehicle.getNextLinks(S.EGO_ID)
             lane = ls.vehicle.getLaneID(S.EGO_ID)
             left = ls.lane.getLength(lane) - ls.vehicle.getLanePosition(S.EGO_ID)
@@ -195,24 +273,41 @@ class PermissiveLinks:
         if lane.startswith(":") and held is not None and 0.0 <= x_m - held[0] <= self.p.hold_m \
                 and v_mps <= self.p.hold_mps:
             # stopped for a yield with the front just over the line: not in the conflict area yet
-            line, junction, own, approach, movement = held
-            why = must_yield(0.0, v_mps, crossing_length_m(self.rm.lane_offsets, line), self.length_m,
-                             self._foes(ls, junction, own, approach), self.p, movement=movement)
+            line, crossing, junction, own, approach, movement, foe_lanes, _why = held
+            why = must_yield(0.0, v_mps, crossing, self.length_m,
+                             self._all_foes(ls, junction, own, approach, foe_lanes), self.p, movement=movement)
             if why is None:
                 self._held = None
             return (x_m, why) if why is not None else (None, None)
         self._held = None
-        dist = yield_distance(tls, links, left, lane.startswith(":"), self.p.watch_m)
-        if dist is None or not links:
-            return None, None
-        own = links[0][4]
+        for ya in yield_ahead(links, lane, left, lane.startswith(":"), self.p.watch_m,
+                              lane_length=lambda lid: ls.lane.getLength(lid),
+                              foes_of=lambda frm, to: self._static_foes(ls, frm, to)):
+            held = self._judge(ls, x_m, v_mps, links, lane, ya)
+            if held is not None:
+                self._held = held
+                return held[0], held[-1]
+        return None, None
+
+    def _judge(self, ls, x_m: float, v_mps: float, links, lane: str, ya: YieldAhead) -> tuple | None:
+        """``_held``'s tuple plus the reason, when the ego must wait for the movement ``ya``; None
+        when it may go (or the movement is not through a junction)."""
+        k = ya.link
+        own = links[k][4]
         junction = _junction_of(own)
         if junction is None:
-            return None, None
-        line = x_m + dist
-        movement = "minor road" if links[0][5] == "m" else "permissive green"
-        why = must_yield(dist, v_mps, crossing_length_m(self.rm.lane_offsets, line), self.length_m,
-                         self._foes(ls, junction, own, lane), self.p, movement=movement)
-        if why is not None:
-            self._held = (line, junction, own, lane, movement)
-        return (line, why) if why is not None else (None, None)
+            return None
+        approach = links[k - 1][0] if k > 0 else lane
+        crossing = crossing_length_m(self.rm.lane_offsets, x_m + ya.to_line_m)
+        # where to wait: this movement's line, or that of the first junction of a cluster whose
+        # lanes in between cannot hold the ego (then the crossing judged runs through them)
+        wait_k, wait_d = k, ya.to_line_m
+        while wait_k > 0 and ls.lane.getLength(links[wait_k - 1][0]) < self.length_m + self.p.stand_gap_m:
+            wait_k -= 1
+            wait_d -= float(links[wait_k][7]) + ls.lane.getLength(links[wait_k][0])
+        crossing += ya.to_line_m - wait_d
+        why = must_yield(wait_d, v_mps, crossing, self.length_m,
+                         self._all_foes(ls, junction, own, approach, ya.foe_lanes), self.p, movement=ya.movement)
+        if why is None:
+            return None
+        return (x_m + wait_d, crossing, junction, own, approach, ya.movement, ya.foe_lanes, why)
