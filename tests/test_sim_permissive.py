@@ -120,7 +120,7 @@ def test_a_yield_in_a_double_junction_is_waited_for_at_its_first_line(monkeypatc
     line, why = pl.step(ls, 475.0, 10.0)
     assert line == pytest.approx(495.0)  # the first half's line, 20 m ahead
     assert why.startswith("right of way: x_0_wm.5 has the right of way")
-    assert pl._held[1] == pytest.approx(9.5 + 7.8 + 3.1)  # through both halves
+    assert pl._held.crossing_m == pytest.approx(9.5 + 7.8 + 3.1)  # through both halves
     lane.getLastStepVehicleIDs = lambda lid: ()  # the cross street is clear: go
     assert pl.step(ls, 475.0, 10.0) == (None, None)
 

@@ -127,6 +127,29 @@ class YieldAhead:
     """For "right of way": the lanes that have the right of way over it (``lane.getFoes``)."""
 
 
+@dataclass(frozen=True)
+class HeldYield:
+    """A yield the ego waits for (``PermissiveLinks.step``), kept to judge it again while the
+    ego stands with its front just over the line (``YieldParams.hold_m``)."""
+
+    line_m: float
+    """Route position of the line the ego waits short of [m]."""
+    crossing_m: float
+    """The crossing judged from that line (through a whole cluster of junctions) [m]."""
+    junction: str
+    """The junction of the yielding movement."""
+    own_internal: str
+    """The ego's internal lane through it."""
+    approach: str
+    """The lane the ego enters it from."""
+    movement: str
+    """``YieldAhead.movement``."""
+    foe_lanes: tuple[str, ...]
+    """``YieldAhead.foe_lanes``."""
+    reason: str
+    """Why the ego waits (``must_yield``)."""
+
+
 def yield_ahead(links, lane: str, lane_left_m: float, on_internal: bool, watch_m: float,
                 lane_length=None, foes_of=None) -> tuple[YieldAhead, ...]:
     """The movements within ``watch_m`` along the ego's next links (``getNextLinks`` rows:
@@ -188,9 +211,8 @@ class PermissiveLinks:
         self._approaches: dict[str, tuple[str, ...]] = {}
         self._clear: dict[tuple[str, str], float | None] = {}
         self._rights: dict[tuple[str, str], tuple[str, ...]] = {}
-        #: (line [m], crossing [m], junction, own internal lane, approach lane, movement, foe
-        #: lanes, reason) of the last yield
-        self._held: tuple | None = None
+        #: the yield waited for at the last step (None: none)
+        self._held: HeldYield | None = None
 
     def _edges(self, ls, junction: str) -> tuple[str, ...]:
         if junction not in self._approaches:
@@ -270,12 +292,11 @@ class PermissiveLinks:
         except ls.TraCIException:
             return None, None
         held = self._held
-        if lane.startswith(":") and held is not None and 0.0 <= x_m - held[0] <= self.p.hold_m \
+        if lane.startswith(":") and held is not None and 0.0 <= x_m - held.line_m <= self.p.hold_m \
                 and v_mps <= self.p.hold_mps:
             # stopped for a yield with the front just over the line: not in the conflict area yet
-            line, crossing, junction, own, approach, movement, foe_lanes, _why = held
-            why = must_yield(0.0, v_mps, crossing, self.length_m,
-                             self._all_foes(ls, junction, own, approach, foe_lanes), self.p, movement=movement)
+            foes = self._all_foes(ls, held.junction, held.own_internal, held.approach, held.foe_lanes)
+            why = must_yield(0.0, v_mps, held.crossing_m, self.length_m, foes, self.p, movement=held.movement)
             if why is None:
                 self._held = None
             return (x_m, why) if why is not None else (None, None)
@@ -286,12 +307,12 @@ class PermissiveLinks:
             held = self._judge(ls, x_m, v_mps, links, lane, ya)
             if held is not None:
                 self._held = held
-                return held[0], held[-1]
+                return held.line_m, held.reason
         return None, None
 
-    def _judge(self, ls, x_m: float, v_mps: float, links, lane: str, ya: YieldAhead) -> tuple | None:
-        """``_held``'s tuple plus the reason, when the ego must wait for the movement ``ya``; None
-        when it may go (or the movement is not through a junction)."""
+    def _judge(self, ls, x_m: float, v_mps: float, links, lane: str, ya: YieldAhead) -> HeldYield | None:
+        """The wait, when the ego must wait for the movement ``ya``; None when it may go (or the
+        movement is not through a junction)."""
         k = ya.link
         own = links[k][4]
         junction = _junction_of(own)
@@ -310,4 +331,4 @@ class PermissiveLinks:
                          self._all_foes(ls, junction, own, approach, ya.foe_lanes), self.p, movement=ya.movement)
         if why is None:
             return None
-        return (x_m + wait_d, crossing, junction, own, approach, ya.movement, ya.foe_lanes, why)
+        return HeldYield(x_m + wait_d, crossing, junction, own, approach, ya.movement, ya.foe_lanes, why)
