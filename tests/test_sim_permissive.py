@@ -242,3 +242,45 @@ def test_the_eco_car_yields_in_the_second_half_of_a_double_junction(tmp_path):
     s = run_simulation(scen, make_controller("eco", predictor="gru"), 0).summary
     assert s["status"] == "arrived" and s["collisions"] == 0 and s["red_light_violations"] == 0
     assert s["overrides"].get(PERMISSIVE_YIELD, 0) >= 1
+
+
+@pytest.mark.sumo
+def test_cross_cars_of_a_short_approach_enter_upstream_and_miss_the_left_turning_eco_car(tmp_path):
+    """Braunschweig's ``fokr_bs`` (SUMO's ``tools/game``): the route turns left at light 38 on a
+    permissive green. The cross flow of the 17.6 m approach edge ``-5.5`` used to start on that
+    edge, its cars appeared 1.3 s before the line at full speed, and with this trip's seed one
+    hit the eco car after it had found the approach clear. Cross routes now start
+    ``CROSS_APPROACH_M`` before their light, or where the network begins (here 132 m)."""
+    import dataclasses
+    import gzip
+    import shutil
+
+    from click.testing import CliRunner
+    from ecotai.cli.main import cli
+
+    from ecotai.controllers import make_controller
+    from ecotai.paths import sumo_file
+    from ecotai.scenario import load_scenario
+    from ecotai.sim.cosim import run_simulation
+    from ecotai.sim.network import CROSS_APPROACH_M, build_network
+
+    src = sumo_file("tools/game/fokr_bs_demo/fokr_bs.net.xml.gz")
+    if src is None:
+        pytest.skip("the installed SUMO has no fokr_bs demo")
+    net = tmp_path / "fokr.net.xml"
+    with gzip.open(src) as f, open(net, "wb") as g:
+        shutil.copyfileobj(f, g)
+    toml = tmp_path / "fokr.toml"
+    res = CliRunner().invoke(cli, ["scenario", "import", str(net), "--from", "1", "--to", "-3", "--out", str(toml)])
+    assert res.exit_code == 0, res.output
+    scen = dataclasses.replace(load_scenario(toml), seed=2120273827)
+    import sumolib
+
+    sn = sumolib.net.readNet(str(net))
+    rm = build_network(scen, use_cache=False)
+    short = [r for r in rm.cross_routes if r[1][-2] == "-5.5"]
+    edges = short[0][1][:-1]  # the route up to the light, its exit left out
+    assert edges[-1] == "-5.5" and len(edges) >= 3  # back to where the network begins (a dead end's turnaround)
+    assert 100.0 < sum(sn.getEdge(e).getLength() for e in edges) < CROSS_APPROACH_M
+    s = run_simulation(scen, make_controller("eco", predictor="gru"), 0).summary
+    assert s["status"] == "arrived" and s["collisions"] == 0 and s["red_light_violations"] == 0

@@ -37,6 +37,12 @@ STOP_LINE_TOLERANCE_M = 0.02
 """Largest allowed difference between a built stop line and the scenario's [m]."""
 USER_NET_TOLERANCE_M = 1.0
 """Largest allowed difference for a user-supplied network's stop lines [m]."""
+CROSS_APPROACH_M = 200.0
+"""A cross flow of an imported network enters at least this far before its light: its route
+starts on upstream edges where the approach edge is shorter [m]. Why: on Braunschweig's
+``fokr_bs`` an approach edge is 17.6 m long, and its cross cars appeared 1.3 s before the line
+at full speed. One hit the eco car turning left on a permissive green, which had judged the
+approach clear a moment before. The permissive rule watches 150 m of approach."""
 
 
 @dataclass
@@ -436,7 +442,35 @@ def _user_cross_routes(scen: Scenario, net, edges: list[str], tls_ids: dict[str,
                 continue
             best = next((c for c in conns if c.getDirection() == "s"), conns[0])
             rid = f"{tid}_{e.getID()}".replace(" ", "_")
-            out.append((rid, [e.getID(), best.getTo().getID()], vph))
+            out.append((rid, _upstream(e, route) + [e.getID(), best.getTo().getID()], vph))
+    return out
+
+
+def _upstream(edge, route: set[str]) -> list[str]:
+    """Edges before ``edge`` (nearest last) until ``edge`` and they are ``CROSS_APPROACH_M``
+    long: each the straight (else the first) car predecessor that is not on the ego's route,
+    not a turnaround and not already taken; fewer where the network ends."""
+    from ecotai.sim.lanes import VCLASS
+
+    out: list[str] = []
+    taken = {edge.getID()}
+    total = edge.getLength()
+    cur = edge
+    while total < CROSS_APPROACH_M:
+        cands = []
+        for pred, conns in cur.getIncoming().items():
+            if pred.getID() in route or pred.getID() in taken or not pred.allows(VCLASS):
+                continue
+            dirs = [c.getDirection() for c in conns if c.getFromLane().allows(VCLASS) and c.getToLane().allows(VCLASS)]
+            dirs = [d for d in dirs if d not in "tT"]
+            if dirs:
+                cands.append((0 if "s" in dirs else 1, pred.getID(), pred))
+        if not cands:
+            break
+        cur = min(cands, key=lambda c: c[:2])[2]
+        taken.add(cur.getID())
+        out.insert(0, cur.getID())
+        total += cur.getLength()
     return out
 
 
@@ -456,7 +490,7 @@ def build_network(scen: Scenario, *, use_cache: bool = True) -> RouteMap:
     h.update(json.dumps(asdict(scen.traffic), sort_keys=True).encode())
     for f in scen.traffic.additional_files:  # their programs / warnings are part of the build
         h.update(Path(f).read_bytes())
-    h.update(b"ecotai-network-v3")  # v3: driving lanes (not lane 0), the network's own programs
+    h.update(b"ecotai-network-v4")  # v4: cross flows enter CROSS_APPROACH_M before their light
     key = h.hexdigest()[:16]
     folder = cache_dir() / "networks" / f"{scen.name}-{key}"
     if use_cache and (folder / "meta.json").is_file():
