@@ -448,8 +448,8 @@ def _user_cross_routes(scen: Scenario, net, edges: list[str], tls_ids: dict[str,
 
 def _upstream(edge, route: set[str]) -> list[str]:
     """Edges before ``edge`` (nearest last) until ``edge`` and they are ``CROSS_APPROACH_M``
-    long: each the straight (else the first) car predecessor that is not on the ego's route,
-    not a turnaround and not already taken; fewer where the network ends."""
+    long: each the straight (else the first) car predecessor that is not internal, not on the
+    ego's route, not a turnaround and not already taken; fewer where the network ends."""
     from ecotai.sim.lanes import VCLASS
 
     out: list[str] = []
@@ -459,7 +459,8 @@ def _upstream(edge, route: set[str]) -> list[str]:
     while total < CROSS_APPROACH_M:
         cands = []
         for pred, conns in cur.getIncoming().items():
-            if pred.getID() in route or pred.getID() in taken or not pred.allows(VCLASS):
+            if (pred.getID().startswith(":") or pred.getID() in route or pred.getID() in taken
+                    or not pred.allows(VCLASS)):  # an internal edge: its normal predecessor is listed too
                 continue
             dirs = [c.getDirection() for c in conns if c.getFromLane().allows(VCLASS) and c.getToLane().allows(VCLASS)]
             dirs = [d for d in dirs if d not in "tT"]
@@ -490,7 +491,7 @@ def build_network(scen: Scenario, *, use_cache: bool = True) -> RouteMap:
     h.update(json.dumps(asdict(scen.traffic), sort_keys=True).encode())
     for f in scen.traffic.additional_files:  # their programs / warnings are part of the build
         h.update(Path(f).read_bytes())
-    h.update(b"ecotai-network-v4")  # v4: cross flows enter CROSS_APPROACH_M before their light
+    h.update(b"ecotai-network-v5")  # v5: cross flows enter CROSS_APPROACH_M before their light
     key = h.hexdigest()[:16]
     folder = cache_dir() / "networks" / f"{scen.name}-{key}"
     if use_cache and (folder / "meta.json").is_file():
