@@ -284,3 +284,25 @@ def test_cross_cars_of_a_short_approach_enter_upstream_and_miss_the_left_turning
     assert 100.0 < sum(sn.getEdge(e).getLength() for e in edges) < CROSS_APPROACH_M
     s = run_simulation(scen, make_controller("eco", predictor="gru"), 0).summary
     assert s["status"] == "arrived" and s["collisions"] == 0 and s["red_light_violations"] == 0
+
+
+@pytest.mark.sumo
+def test_cross_routes_walk_upstream_over_normal_edges_only(tmp_path):
+    """SUMO's grid6 lists internal edges among an edge's predecessors; a cross route that took
+    one was refused by SUMO ("no connection between edge 'bottom_in' and edge ':gneJ14_2'")."""
+    from click.testing import CliRunner
+    from ecotai.cli.main import cli
+
+    from ecotai.paths import sumo_file
+    from ecotai.scenario import load_scenario
+    from ecotai.sim.network import build_network
+
+    net = sumo_file("tools/game/grid6/grid6.net.xml")
+    if net is None:
+        pytest.skip("the installed SUMO has no grid6")
+    toml = tmp_path / "grid6.toml"
+    res = CliRunner().invoke(cli, ["scenario", "import", str(net), "--from", "gneE28", "--to", "gneE29", "--out", str(toml)])
+    assert res.exit_code == 0, res.output
+    rm = build_network(load_scenario(toml), use_cache=False)
+    assert rm.cross_routes and all(not e.startswith(":") for _, edges, _ in rm.cross_routes for e in edges)
+    assert any(len(edges) > 2 for _, edges, _ in rm.cross_routes)  # some walked upstream
