@@ -224,20 +224,12 @@ def test_the_eco_car_yields_in_the_second_half_of_a_double_junction(tmp_path):
     second half; it now waits at the first half's line (``permissive_yield``)."""
     import dataclasses
 
-    from click.testing import CliRunner
-    from ecotai.cli.main import cli
-
     from ecotai.controllers import make_controller
-    from ecotai.paths import sumo_file
     from ecotai.scenario import load_scenario
     from ecotai.sim.cosim import run_simulation
 
-    net = sumo_file("tools/sumolib/scenario/scenarios/RealWorld/RiLSA_example2/rilsa2.net.xml")
-    if net is None:
-        pytest.skip("the installed SUMO has no RiLSA example 2")
-    toml = tmp_path / "rilsa2.toml"
-    res = CliRunner().invoke(cli, ["scenario", "import", str(net), "--from", "em", "--to", "ms", "--out", str(toml)])
-    assert res.exit_code == 0, res.output
+    toml = _import_sumo_route(tmp_path, "tools/sumolib/scenario/scenarios/RealWorld/RiLSA_example2/rilsa2.net.xml",
+                              "em", "ms", "rilsa2")
     scen = dataclasses.replace(load_scenario(toml), seed=738666588)
     s = run_simulation(scen, make_controller("eco", predictor="gru"), 0).summary
     assert s["status"] == "arrived" and s["collisions"] == 0 and s["red_light_violations"] == 0
@@ -290,19 +282,27 @@ def test_cross_cars_of_a_short_approach_enter_upstream_and_miss_the_left_turning
 def test_cross_routes_walk_upstream_over_normal_edges_only(tmp_path):
     """SUMO's grid6 lists internal edges among an edge's predecessors; a cross route that took
     one was refused by SUMO ("no connection between edge 'bottom_in' and edge ':gneJ14_2'")."""
+    from ecotai.scenario import load_scenario
+    from ecotai.sim.network import build_network
+
+    toml = _import_sumo_route(tmp_path, "tools/game/grid6/grid6.net.xml", "gneE28", "gneE29", "grid6")
+    rm = build_network(load_scenario(toml), use_cache=False)
+    assert rm.cross_routes and all(not e.startswith(":") for _, edges, _ in rm.cross_routes for e in edges)
+    assert any(len(edges) > 2 for _, edges, _ in rm.cross_routes)  # some walked upstream
+
+
+def _import_sumo_route(tmp_path, rel: str, frm: str, to: str, name: str):
+    """``ecotai scenario import`` of a route on a network SUMO ships (``rel`` under SUMO_HOME;
+    the test is skipped where the installed SUMO lacks it): the scenario TOML's path."""
     from click.testing import CliRunner
     from ecotai.cli.main import cli
 
     from ecotai.paths import sumo_file
-    from ecotai.scenario import load_scenario
-    from ecotai.sim.network import build_network
 
-    net = sumo_file("tools/game/grid6/grid6.net.xml")
+    net = sumo_file(rel)
     if net is None:
-        pytest.skip("the installed SUMO has no grid6")
-    toml = tmp_path / "grid6.toml"
-    res = CliRunner().invoke(cli, ["scenario", "import", str(net), "--from", "gneE28", "--to", "gneE29", "--out", str(toml)])
+        pytest.skip(f"the installed SUMO has no {rel}")
+    toml = tmp_path / f"{name}.toml"
+    res = CliRunner().invoke(cli, ["scenario", "import", str(net), "--from", frm, "--to", to, "--out", str(toml)])
     assert res.exit_code == 0, res.output
-    rm = build_network(load_scenario(toml), use_cache=False)
-    assert rm.cross_routes and all(not e.startswith(":") for _, edges, _ in rm.cross_routes for e in edges)
-    assert any(len(edges) > 2 for _, edges, _ in rm.cross_routes)  # some walked upstream
+    return toml
