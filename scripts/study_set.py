@@ -1,6 +1,6 @@
 """The study set behind the README's "Where it stands" rows, in one command.
 
-    python scripts/study_set.py /tmp/set --jobs 2                 # all ten, 38-75 min on 2 cores
+    python scripts/study_set.py /tmp/set --jobs 2                 # all ten, 41-75 min on 2 cores
     python scripts/study_set.py /tmp/set --only suite,rc3131 --json
 
 Each study runs with the command of its README row through the ``ecotai`` CLI, into

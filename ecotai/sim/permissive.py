@@ -125,6 +125,8 @@ class YieldAhead:
     """What makes it yield: "permissive green", "minor road" or "right of way" (below)."""
     foe_lanes: tuple[str, ...] = ()
     """For "right of way": the lanes that have the right of way over it (``lane.getFoes``)."""
+    lines_m: tuple[float, ...] = ()
+    """Distance to the line of each link up to this one (rows 0..``link``) [m]."""
 
 
 @dataclass(frozen=True)
@@ -166,19 +168,20 @@ def yield_ahead(links, lane: str, lane_left_m: float, on_internal: bool, watch_m
     junction: committed)."""
     if on_internal:
         return ()
-    out, d, frm = [], lane_left_m, lane
+    out, d, frm, lines = [], lane_left_m, lane, []
     for k, row in enumerate(links):
         if d > watch_m:
             break
+        lines.append(d)
         state = row[5]
         if state in YIELD_STATES:
-            out.append(YieldAhead(d, k, "minor road" if state == "m" else "permissive green"))
+            out.append(YieldAhead(d, k, "minor road" if state == "m" else "permissive green", (), tuple(lines)))
         elif state not in PRIORITY_STATES:
             break
         elif state == "M" and foes_of is not None:
             foes = tuple(dict.fromkeys(foes_of(frm, row[0])))
             if foes:
-                out.append(YieldAhead(d, k, "right of way", foes))
+                out.append(YieldAhead(d, k, "right of way", foes, tuple(lines)))
         if lane_length is None or foes_of is None:
             break
         d += float(row[7]) + float(lane_length(row[0]))
@@ -322,10 +325,12 @@ class PermissiveLinks:
         crossing = crossing_length_m(self.rm.lane_offsets, x_m + ya.to_line_m)
         # where to wait: this movement's line, or that of the first junction of a cluster whose
         # lanes in between cannot hold the ego (then the crossing judged runs through them)
-        wait_k, wait_d = k, ya.to_line_m
-        while wait_k > 0 and ls.lane.getLength(links[wait_k - 1][0]) < self.length_m + self.p.stand_gap_m:
+        # (the lane between lines j-1 and j is their distance less link j-1's internal length)
+        wait_k = k
+        while wait_k > 0 and (ya.lines_m[wait_k] - ya.lines_m[wait_k - 1] - float(links[wait_k - 1][7])
+                              < self.length_m + self.p.stand_gap_m):
             wait_k -= 1
-            wait_d -= float(links[wait_k][7]) + ls.lane.getLength(links[wait_k][0])
+        wait_d = ya.lines_m[wait_k]
         crossing += ya.to_line_m - wait_d
         why = must_yield(wait_d, v_mps, crossing, self.length_m,
                          self._all_foes(ls, junction, own, approach, ya.foe_lanes), self.p, movement=ya.movement)
