@@ -125,6 +125,19 @@ def test_cross_cars_that_stop_after_the_ego_owe_it_its_turn_and_are_held():
     assert aw.yields(18.0, -30.0, 8.0) == ([], []) and not aw.cross_yields
 
 
+def test_a_cross_car_that_stops_at_the_same_step_as_the_ego_goes_first():
+    """Both stand from the same step: the cross car is first (not held, not left to go unheld
+    into a junction the ego was told is its own); once it has gone, the ego's turn."""
+    aw = _yielding()
+    tie = CrossCar("a", 0.6, 0.4)
+    _standing(aw, 28.7, [CrossCar("a", 0.7, 0.6)], v=0.2)  # neither stands yet
+    r = _standing(aw, 28.8, [tie])
+    assert r.cross and r.rule == "first" and aw.arrivals_s["a"] == aw.ego_arrival_s == 28.8
+    assert aw.yields(28.8, 1.5, 0.0) == ([], [])  # it goes first: nothing to hold
+    assert _standing(aw, 31.0, [CrossCar("a", 0.1, 0.6)]).rule == "first"  # moving off: still its turn
+    assert _standing(aw, 33.0, []).rule == "clear"  # gone through
+
+
 def test_without_the_held_order_a_later_car_still_blocks():
     """The same scene with nothing that makes cross cars yield: rule 5's gap test."""
     aw = _stop()

@@ -22,8 +22,10 @@ The rules, in order (the first that applies is the reason):
    one on the major road of a priority stop (``CrossCar.stops`` False): it
    blocks if it reaches the line at its speed before the ego has cleared
    (*imminent*);
-3. a cross car that stopped at its line before the ego stopped at its own
-   goes first (first come, first served);
+3. a cross car that stopped at its line before the ego stopped at its own,
+   or at the same step, goes first (first come, first served; a tie is the
+   cross car's: with a tie counted neither first nor later, it was neither
+   yielded to nor held, and the ego met it in the junction);
 4. with ``cross_yields`` (the co-simulation makes the cross drivers keep
    the arrival order, :mod:`ecotai.sim.crossyield`) and the ego standing
    at its line: a cross car that stopped at its line after the ego, or that
@@ -257,7 +259,7 @@ class AllWayStop:
                                                   f"{c.to_line_m:.1f} m out) though it owes the ego its turn",
                                       "entering")
         first = [(t, v) for v, t in self.arrivals_s.items()
-                 if self.ego_arrival_s is None or t < self.ego_arrival_s]
+                 if self.ego_arrival_s is None or t <= self.ego_arrival_s]
         if first:
             t, vid = min(first)
             return RightOfWay(True, False, f"{vid} stopped at its line first ({t:.1f} s)", "first")
