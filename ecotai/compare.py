@@ -28,7 +28,7 @@ DEFAULT_RUNS: tuple[tuple[str, str | None], ...] = (
 STEP_S = 0.1
 #: Columns of the comparison table / CSV, in order.
 COLUMNS = ("controller", "predictor", "departure", "fuel_g", "travel_time_s", "fuel_saving_pct",
-           "time_change_pct", "speed_end_mps", "soc_start", "soc_end", "fuel_soc_corrected_g", "corrected_saving_pct", "min_gap_m", "min_gap_moving_m", "collisions",
+           "time_change_pct", "speed_end_mps", "soc_start", "soc_end", "fuel_soc_corrected_g", "corrected_saving_pct", "min_gap_m", "min_gap_driving_m", "collisions",
            "red_light_violations", "stop_sign_violations", "fallbacks", "fallback_time_s",
            "mpc_solve_ms_median", "mpc_solve_ms_p95", "status")
 TRACE_KEYS = ("time_s", "ego_position_m", "ego_speed_mps", "lead_position_m", "lead_speed_mps", "gap_m")
@@ -85,10 +85,6 @@ def run_controller(scenario, ctrl, departure: int, *, recorder=None, progress: b
                          wall_limit_s=wall_limit_s, network=network)
     s = dict(res.summary)
     tr = res.trace
-    moving = np.nonzero(np.asarray(tr["ego_speed_mps"]) > 1.0)[0]
-    gaps = np.asarray(tr["gap_m"], float)
-    s["min_gap_moving_m"] = (float(np.nanmin(gaps[moving[0]:])) if len(moving) and
-                             np.isfinite(gaps[moving[0]:]).any() else None)
     s["control_period_s"] = scenario.control_period_s
     s["fuel_soc_corrected_g"] = _soc_corrected(s)
     s["settings_overrides"] = _overrides(ctrl)
@@ -271,7 +267,7 @@ def averages(rows: list[dict]) -> list[dict]:
             a[k] = _mean(r.get(k) for r in ok)
         for k in ("collisions", "red_light_violations", "stop_sign_violations", "fallbacks"):
             a[k] = int(sum(r.get(k) or 0 for r in ok))
-        for k in ("min_gap_m", "min_gap_moving_m"):
+        for k in ("min_gap_m", "min_gap_driving_m"):
             vals = [r.get(k) for r in ok if r.get(k) is not None]
             a[k] = float(min(vals)) if vals else None
         a["completed"] = all(r.get("status") == "arrived" for r in rs)

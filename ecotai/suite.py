@@ -24,7 +24,7 @@ DEFAULT_SUITE_RUNS: tuple[tuple[str, str | None], ...] = (("baseline", None), ("
 #: Per-(scenario, controller) columns of the suite table / CSV, in order.
 SUITE_COLUMNS = ("scenario", "controller", "predictor", "runs", "fuel_g", "fuel_soc_corrected_g", "travel_time_s",
                  "fuel_saving_pct", "corrected_saving_pct", "time_change_pct", "collisions",
-                 "red_light_violations", "stop_sign_violations", "min_gap_m", "min_gap_moving_m", "fallbacks",
+                 "red_light_violations", "stop_sign_violations", "min_gap_m", "min_gap_driving_m", "fallbacks",
                  "max_decel_mps2", "max_accel_mps2", "comfort_exceed_s", "creep_time_s", "overrides",
                  "mpc_solve_ms_median", "mpc_solve_ms_p95", "targets_met", "status")
 #: Summed (not averaged) over departures.
@@ -122,7 +122,7 @@ def suite_rows(rows: list[dict]) -> list[dict]:
         for k in _MAXED:
             vals = [r.get(k) for r in ok if _num(r.get(k))]
             a[k] = max(vals) if vals else None
-        for k in ("min_gap_m", "min_gap_moving_m"):
+        for k in ("min_gap_m", "min_gap_driving_m"):
             vals = [r.get(k) for r in ok if _num(r.get(k))]
             a[k] = min(vals) if vals else None
         ov: dict[str, int] = {}

@@ -3,8 +3,11 @@
 A trip meets every target when all of these hold (``NAMES``, in this order):
 
 - ``safety``: no collision, red-light or stop-sign violation;
-- ``gap``: its smallest gap to the lead is at least d0, the trip's own (``gap.d0_m`` in its
-  ``settings_overrides``, else ``GapParams.d0_m``'s default); no lead: met;
+- ``gap``: its smallest gap to the lead while it moves (``min_gap_driving_m``; a row written
+  before that key existed: ``min_gap_m``) is at least d0, the trip's own (``gap.d0_m`` in its
+  ``settings_overrides``, else ``GapParams.d0_m``'s default); no lead: met. A car that
+  crosses in front of the ego standing at a line is not a gap the ego kept
+  (``ecotai.sim.ride_metrics``);
 - ``fuel``: its SoC-corrected fuel is at least 5 % below the human driver's;
 - ``time``: its travel time is at most 5 % above the human driver's;
 - ``comfort``: ``comfort_exceed_s`` (time beyond the comfort bounds outside named
@@ -121,7 +124,7 @@ def missed(trip: dict, baseline: dict | None, targets: Targets | None = None) ->
         return None
     fuel_pct, time_pct = ch
     viol = sum(_num(trip.get(k)) or 0.0 for k in ("collisions", "red_light_violations", "stop_sign_violations"))
-    gap = _num(trip.get("min_gap_m"))
+    gap = _num(trip["min_gap_driving_m"] if "min_gap_driving_m" in trip else trip.get("min_gap_m"))
     min_gap = d0_m(trip) if tg.min_gap_m is None else tg.min_gap_m
     solve_ms, period_s = _num(trip.get("mpc_solve_ms_median")), _num(trip.get("control_period_s"))
     eps = 1e-9  # a change exactly at a bound (105 s against 100 s) meets it despite rounding

@@ -103,6 +103,21 @@ def test_creep_explained_by_an_unserved_stop_sign_until_served():
     assert 3.5 <= m.creep_time_s <= 4.5  # only the crawl after the stop counts
 
 
+def test_the_driving_gap_skips_cars_that_pass_in_front_of_the_standing_ego():
+    """Standing at a line (0 m/s), a crossing car 1.3 m ahead for one step does not count; the
+    gap while it drives (8 m, then 5.5 m as it rolls up behind a lead) does; no lead while
+    moving: None."""
+    v = np.concatenate([np.zeros(30), np.full(30, 4.0), np.full(10, 0.5)])
+    gap = np.concatenate([np.full(30, np.nan), np.full(30, 8.0), np.full(10, 5.5)])
+    gap[10] = 1.3  # the crossing car, the ego standing
+    m = _m(_trace(v, lead_gap=gap, lead_speed=np.full(len(v), 4.0)))
+    assert m.min_gap_driving_m == pytest.approx(5.5) and m.summary()["min_gap_driving_m"] == pytest.approx(5.5)
+    gap[65] = 1.3  # the same car while the ego rolls at 0.5 m/s: it counts
+    assert _m(_trace(v, lead_gap=gap, lead_speed=np.full(len(v), 4.0))).min_gap_driving_m == pytest.approx(1.3)
+    standing_only = np.where(v == 0.0, 1.3, np.nan)
+    assert _m(_trace(v, lead_gap=standing_only)).min_gap_driving_m is None
+
+
 def test_overrides_count_activations_per_rule():
     ov = [None, "stop_approach", "stop_approach", None, "safe_gap", "safe_gap", "no_plan", "safe_gap", None]
     assert count_overrides(ov) == {"stop_approach": 1, "safe_gap": 2, "no_plan": 1}
@@ -154,7 +169,9 @@ def test_cosim_summary_and_recording_carry_the_ride_metrics(tmp_path):
     assert s["creep_time_s"] > 0.8 * s["travel_time_s"]  # 2 m/s with nothing ahead: creeping
     assert 0.0 < s["max_accel_mps2"] and s["comfort_exceed_s"] >= 0.0
     data = read_recording(path)
-    for k in ("max_decel_mps2", "max_accel_mps2", "comfort_exceed_s", "creep_time_s", "overrides"):
+    for k in ("max_decel_mps2", "max_accel_mps2", "comfort_exceed_s", "creep_time_s", "overrides",
+              "min_gap_driving_m"):
         assert data.summary[k] == s[k]
+    assert s["min_gap_driving_m"] is None  # no lead on this route
     texts = [e.text for e in data.events if "supervisor rule" in e.text]
     assert len(texts) == 2 and "stop_approach: test rule at 2" in texts[0]

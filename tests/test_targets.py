@@ -164,3 +164,13 @@ def test_a_negative_soc_corrected_baseline_keeps_the_sign_of_the_change():
     assert saving == [pytest.approx(-fuel_pct)]
     assert change_pct(1.0, 0.0) is None and change_pct(None, 1.0) is None
     assert change_pct(110.0, 100.0) == pytest.approx(10.0)  # a positive base: the plain ratio
+
+
+def test_the_gap_target_is_the_gap_kept_while_moving():
+    """A trip row with ``min_gap_driving_m`` is judged on it (a crossing car 1.3 m in front of the
+    standing ego is in ``min_gap_m`` only); None there: no lead while moving; a row without
+    the key (written before it existed) falls back to ``min_gap_m``."""
+    assert T.missed(_trip(min_gap_m=1.3, min_gap_driving_m=6.5), BASE) == ()
+    assert T.missed(_trip(min_gap_m=1.3, min_gap_driving_m=4.0), BASE) == ("gap",)
+    assert T.missed(_trip(min_gap_m=1.3, min_gap_driving_m=None), BASE) == ()
+    assert T.missed(_trip(min_gap_m=1.3), BASE) == ("gap",)

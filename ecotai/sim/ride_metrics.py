@@ -28,6 +28,11 @@ with the same comfort bounds.
        closed to the ego for the time).
 - ``overrides``: per supervisor rule, how often it became active (a run of
   consecutive steps with the same ``Command.override`` counts once).
+- ``min_gap_driving_m``: the smallest radar gap at the steps where the ego moves
+  (``v > stop_speed_mps``); None when it never had a lead while moving. The summary's
+  ``min_gap_m`` counts every step: at a line, cars of other approaches that cross or turn in
+  in front of the standing ego come 1.3–3 m close without the ego closing on them, and the
+  radar reports each as the lead for a step. The gap the ego keeps is the one it drives at.
 """
 
 from __future__ import annotations
@@ -82,12 +87,13 @@ class RideMetrics:
     comfort_exceed_s: float
     creep_time_s: float
     overrides: dict[str, int]
+    min_gap_driving_m: float | None = None
 
     def summary(self) -> dict:
         """The summary keys of ``simulate --json`` / the recording's run/summary."""
         return {"max_accel_mps2": self.max_accel_mps2, "max_decel_mps2": self.max_decel_mps2,
                 "comfort_exceed_s": self.comfort_exceed_s, "creep_time_s": self.creep_time_s,
-                "overrides": dict(self.overrides)}
+                "overrides": dict(self.overrides), "min_gap_driving_m": self.min_gap_driving_m}
 
 
 def smooth(values: np.ndarray, window: int) -> np.ndarray:
@@ -174,6 +180,8 @@ def ride_metrics(time_s, position_m, speed_mps, accel_mps2, gap_m, lead_speed_mp
     line = _closed_line_near(t, x, v, signals, stop_signs, stop_zone_m, stop_speed_mps, settings.explain_line_m)
     line |= np.array([rule in (PERMISSIVE_YIELD, PERMISSIVE_STOP) for rule in ov[:n]], dtype=bool)
     creep = slow & ~obstacle & ~line
-    return RideMetrics(max_accel_mps2=float(max(0.0, a.max())), max_decel_mps2=float(max(0.0, -a.min())),
+    driving = np.isfinite(gap) & (v > stop_speed_mps)
+    return RideMetrics(min_gap_driving_m=float(gap[driving].min()) if driving.any() else None,
+                       max_accel_mps2=float(max(0.0, a.max())), max_decel_mps2=float(max(0.0, -a.min())),
                        comfort_exceed_s=round(float(np.count_nonzero(beyond & ~em)) * dt_s, 1),
                        creep_time_s=round(float(np.count_nonzero(creep)) * dt_s, 1), overrides=counts)
