@@ -70,6 +70,20 @@ class ProblemSettings:
     """Comfort acceleration bound [m/s^2]."""
     decel_max_mps2: float = param(2.0, "m/s^2", low=0.1, high=8.0)
     """Comfort deceleration bound (positive number) [m/s^2]."""
+    accel_cell_fraction: float = param(0.0, "-", low=0.0, high=1.0)
+    """A speed-up to grid speed v1 is within the comfort acceleration bound when the bound
+    reaches v1 less this fraction of a grid step (``reach_accel``; 0 = tested at v1 itself).
+    Tested at v1, a Δd stage adds one ``dv_mps`` step wherever two would exceed the bound, so
+    from about 7.5 m/s up a plan accelerates at about v·dv/Δd, below the bound (0.76 m/s² at
+    15 m/s against 1.5), and its launch from standstill to 22 m/s takes 230 m against the
+    bound's 161 m: the plan expects to arrive later than the car (whose tracker rises at the
+    bound) does. At 0.5 the plan's launch follows the continuous bound (160 m), single stages
+    up to half a step beyond it, the tracker's rate limit keeping the car inside the bound.
+    Off by default: in closed loop, plans that count on the quicker launch spend more fuel
+    than the time they gain (docs/controller.md, "Seventeenth session"). Braking is always
+    tested at v1: the tracker follows a planned stop's own rate where it is faster than the
+    bound (``TrackerSettings.rate_down_factor``), so a stage braking beyond it would reach the
+    car [-]."""
     accel_weight: float = param(0.05, "1/(m/s^2)^2/s", low=0.0, high=10.0)
     """Smoothness term added to the stage cost: accel_weight·a²·dt; breaks near-ties between
     neighbouring grid speeds so that successive plans do not flip [cost/((m/s²)² s)]."""
@@ -281,7 +295,7 @@ def make_grids(settings: ProblemSettings, v_top_mps: float, soc_start: float,
         # keep an exact zero-torque level (pure engine) when the span crosses 0
         k0 = int(np.argmin(np.abs(levels)))
         levels[k0] = 0.0
-    up = math.sqrt(2 * settings.accel_max_mps2 * max_stage_m)
+    up = math.sqrt(2 * settings.accel_max_mps2 * max_stage_m) + settings.accel_cell_fraction * dv
     down = math.sqrt(2 * settings.decel_max_mps2 * max_stage_m)
     off_max = min(int(math.ceil(up / dv)), nv - 1)
     off_min = -min(int(math.ceil(down / dv)), nv - 1)
@@ -291,6 +305,17 @@ def make_grids(settings: ProblemSettings, v_top_mps: float, soc_start: float,
         fr = np.where(levels < 0, -np.abs(fr), np.abs(fr)) * settings.bsg_limit_use
     return Grids(v_grid=v_grid, soc_grid=soc_grid, bsg_levels_nm=levels, bsg_fractions=fr,
                  offset_min=off_min, no=off_max - off_min + 1, sail=settings.sail)
+
+
+def reach_accel(settings: ProblemSettings, dv_mps: float, v0, v1, dd_m):
+    """The acceleration the comfort bounds are tested on for the move v0 -> v1 over ``dd_m``
+    [m/s^2]: a speed-up to the low edge of v1's grid cell (v1 less ``accel_cell_fraction`` of
+    ``dv_mps``, not below v0), the move's own (v1² − v0²) / (2·dd) otherwise."""
+    v0 = np.asarray(v0, float)
+    v1 = np.asarray(v1, float)
+    accel = (v1**2 - v0**2) / (2 * dd_m)
+    low = np.maximum(v1 - settings.accel_cell_fraction * dv_mps, v0)
+    return np.where(v1 > v0, (low**2 - v0**2) / (2 * dd_m), accel)
 
 
 def bsg_torques(model: StageModel, grids: Grids, v0, v1, dd, grade) -> np.ndarray:
@@ -388,7 +413,7 @@ def stage_tables(model: StageModel, grids: Grids, settings: ProblemSettings,
     accel = (v1**2 - v0**2) / (2 * dd)
     ok = (in_grid[None, :, :, None]
           & ~((v0 == 0) & (v1 == 0))
-          & (accel <= settings.accel_max_mps2 + 1e-9)
+          & (reach_accel(settings, grids.dv, v0, v1, dd) <= settings.accel_max_mps2 + 1e-9)
           & (accel >= -settings.decel_max_mps2 - 1e-9))
     # evaluate the model only at moving, finite combinations (0->0 gives dt = inf)
     shape = np.broadcast_shapes(dd.shape, v0.shape, v1.shape, u.shape)

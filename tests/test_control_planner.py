@@ -290,12 +290,15 @@ def test_the_wait_price_is_the_soc_the_standstill_draws(mpc):
 
 def test_first_stage_moves_beyond_the_true_comfort_bounds_pay_the_slack_cost(mpc):
     """The first stage's widened bounds give an off-grid start a plan; a move inside them but
-    beyond the true bounds costs PlannerSettings.slack_cost more, a move within costs the same."""
+    beyond the true bounds costs PlannerSettings.slack_cost more, a move within costs the same.
+    A speed-up is tested at the low edge of its grid cell (``accel_cell_fraction``), a
+    slow-down at its own speed."""
     L, v0 = 10.0, 8.0
     row = mpc.first.row(L, 0.0, v0)
     priced = mpc._slack_priced(row.cost, L, v0)
     v = mpc.lt.grids.v_grid
-    acc = (v ** 2 - v0 ** 2) / (2 * L)
+    edge = np.where(v > v0, np.maximum(v - PS.accel_cell_fraction * PS.dv_mps, v0), v)
+    acc = (edge ** 2 - v0 ** 2) / (2 * L)
     within = (acc <= PS.accel_max_mps2) & (-acc <= PS.decel_max_mps2)
     fin = np.isfinite(row.cost)
     beyond = fin & ~within[:, None]

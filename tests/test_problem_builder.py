@@ -197,16 +197,18 @@ def test_exit_terminal_cost_leaves_the_route_near_its_speed_limit(vehicle):
     assert np.allclose(ex.J[-1][fin], J_exit[0][fin], rtol=1e-9)
 
 
-@pytest.mark.parametrize("length_m, accel_max", [(20.0, 1.5), (50.0, 0.5), (200.0, 1.5)])
-def test_fastest_reachable_is_the_kinematic_climb_from_standstill(vehicle, length_m, accel_max):
+@pytest.mark.parametrize("length_m, accel_max, frac", [(20.0, 1.5, 0.0), (20.0, 1.5, 0.5), (50.0, 0.5, 0.0),
+                                                       (200.0, 1.5, 0.0)])
+def test_fastest_reachable_is_the_kinematic_climb_from_standstill(vehicle, length_m, accel_max, frac):
     """The exit's end cap is lowered to what the grid reaches from standstill: stage by stage
-    v_next = the highest grid speed with (v_next² − v²) / (2 Δd) <= accel_max (the powertrain
-    is not the limit at these accelerations), never above the cap."""
+    v_next = the highest grid speed whose cell's low edge, v_next less ``accel_cell_fraction``
+    of a grid step, the bound reaches: ((v_next − f·dv)² − v²) / (2 Δd) <= accel_max (the
+    powertrain is not the limit at these accelerations), never above the cap."""
     import dataclasses
 
     from ecotai.longterm import _fastest_reachable, exit_route
 
-    s = dataclasses.replace(ProblemSettings(), accel_max_mps2=accel_max)
+    s = dataclasses.replace(ProblemSettings(), accel_max_mps2=accel_max, accel_cell_fraction=frac)
     route = RouteData(length_m=400.0, segments=((0.0, 400.0, 15.0, 0.0),))
     eg = build_route_grid(exit_route(route, length_m), s)
     grids = make_grids(s, 15.0, 0.55, vehicle_soc_bounds(vehicle), vehicle_bsg_limits_nm(vehicle),
@@ -216,10 +218,12 @@ def test_fastest_reachable_is_the_kinematic_climb_from_standstill(vehicle, lengt
     got = _fastest_reachable(eg, grids, tab, vmax)
     v, dv = 0.0, s.dv_mps
     for k, L in enumerate(np.diff(eg.boundary_position_m)):
-        v = min(np.floor(np.sqrt(v**2 + 2 * accel_max * L) / dv + 1e-9) * dv, grids.v_grid[vmax[k + 1]])
+        reach = np.sqrt(v**2 + 2 * accel_max * L) + s.accel_cell_fraction * dv
+        v = min(max(np.floor(reach / dv + 1e-9) * dv, v), grids.v_grid[vmax[k + 1]])
     assert grids.v_grid[got] == pytest.approx(v)
     if length_m == 20.0:
-        assert grids.v_grid[got] == pytest.approx(7.0)  # 0 -> 5.0 -> 7.0 m/s in two 10 m stages
+        # two 10 m stages: 0 -> 5.0 -> 7.0 m/s tested at v_next, 0 -> 5.5 -> 8.0 at half a step below
+        assert grids.v_grid[got] == pytest.approx(7.0 if frac == 0.0 else 8.0)
     if length_m == 200.0:
         assert got == vmax[-1]  # a long exit climbs to the cap
 
@@ -295,3 +299,28 @@ def test_a_surplus_credit_prices_an_end_above_the_start_soc(vehicle):
         assert np.all(cred.J[fin] <= plain.J[fin] + 1e-9)
         prof = cred.greedy_profile()
         assert prof["feasible"] and prof["soc"][-1] >= 0.55 - 1e-9
+
+
+def test_a_speed_up_is_tested_at_the_low_edge_of_its_grid_cell_a_slow_down_at_its_speed(vehicle):
+    """At 15 m/s over 10 m the bound (1.5 m/s^2) reaches 15.97 m/s: with ``accel_cell_fraction``
+    0.5 a move to 16.0 (whose cell starts at 15.75) is feasible, one to 16.5 (16.25) is not;
+    tested at v1 itself (the default 0) 16.0 needs 1.55 m/s^2 and only 15.5 is left (0.76 m/s^2). Braking is tested at the move's
+    own speed: 15 -> 14.0 (1.48 m/s^2) is feasible at the 2.0 bound, 15 -> 13.5 (2.19) is not."""
+    from ecotai.problem import reach_accel
+
+    def feasible(frac):
+        s = ProblemSettings(accel_cell_fraction=frac)
+        g = make_grids(s, 20.0, 0.55, vehicle_soc_bounds(vehicle), vehicle_bsg_limits_nm(vehicle), 10.0)
+        t = stage_tables(vehicle_stage_model(vehicle), g, s, [10.0], [0.0])
+        i = int(round(15.0 / s.dv_mps))
+        return {round(float(g.v_grid[i + g.offset_min + o]), 1): bool(np.isfinite(t.stage_cost[0, i, o]).any())
+                for o in range(g.no) if 0 <= i + g.offset_min + o < len(g.v_grid)}
+
+    half = feasible(0.5)
+    assert half[16.0] and not half[16.5] and half[14.0] and not half[13.5]
+    strict = feasible(0.0)
+    assert strict[15.5] and not strict[16.0] and strict[14.0] and not strict[13.5]
+    v1 = np.array([16.0, 14.0, 15.2])
+    np.testing.assert_allclose(reach_accel(ProblemSettings(accel_cell_fraction=0.5), 0.5, 15.0, v1, 10.0),
+                               [(15.75**2 - 225) / 20, (196 - 225) / 20, 0.0], atol=1e-12)
+    np.testing.assert_allclose(reach_accel(ProblemSettings(), 0.5, 15.0, v1, 10.0), (v1**2 - 225) / 20)

@@ -24,6 +24,7 @@ from ecotai.problem import (
     ProblemSettings,
     StageModel,
     bsg_torques,
+    reach_accel,
     sail_moves,
     stage_cost,
 )
@@ -82,7 +83,7 @@ class FirstStage:
             feas = np.concatenate([np.asarray(feas, bool), sok], axis=-1)
             u = np.concatenate([u, np.full(shape[:2] + (1,), SAIL_NM)], axis=-1)
             shape = u.shape
-        ok = (np.asarray(feas, bool) & (accel <= fs.accel_max_mps2 + 1e-9)
+        ok = (np.asarray(feas, bool) & (reach_accel(fs, g.dv, v0a, v1, dd) <= fs.accel_max_mps2 + 1e-9)
               & (accel >= -fs.decel_max_mps2 - 1e-9) & ~((v0a < 1e-6) & (v1 == 0)))
         ok &= np.isfinite(fuel) & np.isfinite(dsoc)
         cost = np.where(ok, stage_cost(fs, np.asarray(fuel), np.asarray(dt), accel), np.inf)[0]

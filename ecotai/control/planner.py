@@ -46,7 +46,7 @@ from ecotai.control.windows import SignalWindows
 from ecotai.kernels.problems import ShortTermProblem
 from ecotai.kernels.rollout import rollout
 from ecotai.longterm import LongTermPlan
-from ecotai.problem import ProblemSettings, StageModel, StandstillModel, stage_cost
+from ecotai.problem import ProblemSettings, StageModel, StandstillModel, reach_accel, stage_cost
 
 
 class Planner:
@@ -316,7 +316,7 @@ class Planner:
         braked at up to 1.3 x the bound in the first stage whenever that was cheapest."""
         ps = self.settings
         v = self.lt.grids.v_grid
-        acc = (v * v - v0_mps * v0_mps) / (2.0 * max(length_m, 1e-6))
+        acc = reach_accel(ps, self.lt.grids.dv, v0_mps, v, max(length_m, 1e-6))
         beyond = (acc > ps.accel_max_mps2 + 1e-9) | (-acc > ps.decel_max_mps2 + 1e-9)
         return np.where(beyond[:, None] & np.isfinite(cost_row), cost_row + self.mpc.slack_cost, cost_row)
 
