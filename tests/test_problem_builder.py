@@ -219,7 +219,7 @@ def test_fastest_reachable_is_the_kinematic_climb_from_standstill(vehicle, lengt
     v, dv = 0.0, s.dv_mps
     for k, L in enumerate(np.diff(eg.boundary_position_m)):
         reach = np.sqrt(v**2 + 2 * accel_max * L) + s.accel_cell_fraction * dv
-        v = min(max(np.floor(reach / dv + 1e-9) * dv, v), grids.v_grid[vmax[k + 1]])
+        v = min(np.floor(reach / dv + 1e-9) * dv, grids.v_grid[vmax[k + 1]])
     assert grids.v_grid[got] == pytest.approx(v)
     if length_m == 20.0:
         # two 10 m stages: 0 -> 5.0 -> 7.0 m/s tested at v_next, 0 -> 5.5 -> 8.0 at half a step below

@@ -31,7 +31,7 @@ with the same comfort bounds.
 - ``min_gap_driving_m``: the smallest radar gap at the steps where the ego moves
   (``v > stop_speed_mps``); None when it never had a lead while moving. The summary's
   ``min_gap_m`` counts every step: at a line, cars of other approaches that cross or turn in
-  in front of the standing ego come 1.3–3 m close without the ego closing on them, and the
+  in front of the standing ego come 1.3–3.6 m close without the ego closing on them, and the
   radar reports each as the lead for a step. The gap the ego keeps is the one it drives at.
 """
 
