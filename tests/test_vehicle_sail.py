@@ -259,3 +259,30 @@ def test_roll_band_out_of_range_is_one_line_exit_2():
 
     res = CliRunner().invoke(cli, ["cycle", "--help"])
     assert f"bare: {ROLL_BAND_MPS:g} m/s" in " ".join(res.output.split())
+
+
+def test_glides_do_not_wind_up_the_drivers_integral():
+    """Pulse and glide through the EgoVehicle, as the eco tracker drives it: a commanded sail
+    whose target follows the coast-down, then a launch whose target rises at 0.95 x 1.5 m/s^2,
+    at most that much above the measured speed. Each re-engagement delay leaves a speed error
+    that the catch-up integrates; the sail used to freeze that integral, so it ratcheted up cycle
+    after cycle and every later catch-up overshot 1.5 m/s^2 by its bias (0.1 s smoothed 0.5 s:
+    the ride metrics' comfort test)."""
+    from ecotai.sim.ride_metrics import smooth
+    from ecotai.vehicle.ego import EgoVehicle
+
+    ego = EgoVehicle(P)
+    ego.reset(speed_mps=9.0, soc=0.6)
+    up = 0.95 * 1.5 * DT
+    target, accel = 9.0, []
+    for _cycle in range(10):
+        for _ in range(round(8.0 / DT)):  # glide: the target is the coast-down's own speed
+            st = ego.step(ego.state.speed_mps - 0.01, DT, sail=True)
+            target = st.speed_mps
+        while ego.state.speed_mps < 9.0:  # launch back to 9 m/s
+            target = min(target + up, max(target, ego.state.speed_mps + up), 9.0)
+            st = ego.step(target, DT)
+            accel.append(st.accel_mps2)
+    assert st.sailing is False and ego.state.sail_events >= 10
+    a = smooth(np.asarray(accel), 5)
+    assert a.max() < 1.5 + 0.05, a.max()

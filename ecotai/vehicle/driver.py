@@ -13,6 +13,15 @@ stop (the car came to rest while the target ramp was still above 0) keeps
 commanding a small acceleration at standstill, and the car rolls as many
 metres as the integral holds [m/s * s = m] — a slow creep towards the stop
 line that, at an all-way stop, also resets SUMO's waiting time of the ego.
+
+Open driveline: while the car sails (engine off, driveline open) no pedal holds
+it, so the integral — the pedal offset the driver has learnt — is forgotten
+(``release``). The plant inverts the road load exactly, so the integral only
+ever holds what transients left: the catch-up after each sail's re-engagement
+delay (the car coasts on while the target rises) winds it up, a sail freezes it
+(the target follows the coast-down, the error is ~0), and over a trip of glides
+it ratcheted to ~0.3-0.6 m, a bias of ki x that (0.15-0.3 m/s^2) on every later
+catch-up, which then overshot the eco controller's comfort acceleration.
 """
 
 from __future__ import annotations
@@ -52,6 +61,11 @@ class PiDriver:
         self.prev_target_mps = target_speed_mps
         self._pending = err * dt_s
         return max(a, -p.max_brake_decel_mps2)
+
+    def release(self) -> None:
+        """The driveline is open (a sail): forget the integral and the pending error."""
+        self.integral_mps = 0.0
+        self._pending = 0.0
 
     def feedback(self, saturated: bool) -> None:
         """Integrate the last error unless the powertrain could not follow the command."""

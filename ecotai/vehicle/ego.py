@@ -66,7 +66,9 @@ class EgoVehicle:
                 tk = target if n == 1 else start + (target - start) * k / n
                 a_cmd = self.driver.command(tk, self.plant.speed_mps, h)
             st = self.plant.step(a_cmd, h, grade, self.ecm, bsg_torque_nm, sail=sail)
-            if not roll:
+            if st.sailing:
+                self.driver.release()  # the driveline is open: no pedal offset to learn
+            elif not roll:
                 self.driver.feedback(saturated=st.trace_miss)
             miss |= st.trace_miss
         if roll:
