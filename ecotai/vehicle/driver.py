@@ -17,11 +17,12 @@ line that, at an all-way stop, also resets SUMO's waiting time of the ego.
 Open driveline: while the car sails (engine off, driveline open) no pedal holds
 it, so the integral — the pedal offset the driver has learnt — is forgotten
 (``release``). The plant inverts the road load exactly, so the integral only
-ever holds what transients left: the catch-up after each sail's re-engagement
-delay (the car coasts on while the target rises) winds it up, a sail freezes it
-(the target follows the coast-down, the error is ~0), and over a trip of glides
-it ratcheted to ~0.3-0.6 m, a bias of ki x that (0.15-0.3 m/s^2) on every later
-catch-up, which then overshot the eco controller's comfort acceleration.
+ever holds what transients left. Without the reset, the catch-up after each
+sail's re-engagement delay (the car coasts on while the target rises) wound it
+up and the next sail froze it (the target follows the coast-down, the error is
+~0), so over a trip of glides it ratcheted up, and its bias (ki x the integral) on every later catch-up
+overshot the eco controller's comfort acceleration (docs/vehicle.md, "The
+driver's integral across a sail").
 """
 
 from __future__ import annotations
