@@ -266,8 +266,8 @@ def test_glides_do_not_wind_up_the_drivers_integral():
     whose target follows the coast-down, then a launch whose target rises at 0.95 x 1.5 m/s^2,
     at most that much above the measured speed. Each re-engagement delay leaves a speed error
     that the catch-up integrates; the sail used to freeze that integral, so it ratcheted up cycle
-    after cycle and every later catch-up overshot 1.5 m/s^2 by its bias (0.1 s smoothed 0.5 s:
-    the ride metrics' comfort test)."""
+    after cycle and every later catch-up overshot 1.5 m/s^2 by its bias (the 0.1 s accelerations
+    smoothed over 0.5 s, as the ride metrics' comfort test does)."""
     from ecotai.sim.ride_metrics import smooth
     from ecotai.vehicle.ego import EgoVehicle
 
@@ -279,10 +279,13 @@ def test_glides_do_not_wind_up_the_drivers_integral():
         for _ in range(round(8.0 / DT)):  # glide: the target is the coast-down's own speed
             st = ego.step(ego.state.speed_mps - 0.01, DT, sail=True)
             target = st.speed_mps
-        while ego.state.speed_mps < 9.0:  # launch back to 9 m/s
+        for _ in range(round(10.0 / DT)):  # launch back to 9 m/s
             target = min(target + up, max(target, ego.state.speed_mps + up), 9.0)
             st = ego.step(target, DT)
             accel.append(st.accel_mps2)
+            if st.speed_mps >= 8.95:
+                break
+        assert st.speed_mps >= 8.95
     assert st.sailing is False and ego.state.sail_events >= 10
     a = smooth(np.asarray(accel), 5)
     assert a.max() < 1.5 + 0.05, a.max()

@@ -20,9 +20,9 @@ it, so the integral — the pedal offset the driver has learnt — is forgotten
 ever holds what transients left. Without the reset, the catch-up after each
 sail's re-engagement delay (the car coasts on while the target rises) wound it
 up and the next sail froze it (the target follows the coast-down, the error is
-~0), so over a trip of glides it ratcheted up, and its bias (ki x the integral) on every later catch-up
-overshot the eco controller's comfort acceleration (docs/vehicle.md, "The
-driver's integral across a sail").
+~0), so over a trip of glides it ratcheted up, and its bias (ki x the integral)
+on every later catch-up overshot the eco controller's comfort acceleration
+(docs/vehicle.md, "The driver's integral across a sail").
 """
 
 from __future__ import annotations
