@@ -49,8 +49,10 @@ class EgoVehicle:
              bsg_torque_nm: float | None = None, sail: bool = False, roll: bool = False) -> PlantState:
         """Advance ``dt_s`` seconds toward ``target_speed_mps``; ``sail``: the controller's
         command to sail (``ForwardPlant.step``); ``roll``: the driver keeps both pedals released
-        over this step (no wheel force: the car coasts; the PI integral is left as it is), as a
-        driver lets a sailing car roll while its speed stays close enough to the target."""
+        over this step (no wheel force: the car coasts; the PI integral is not updated), as a
+        driver lets a sailing car roll while its speed stays close enough to the target. At every
+        sub-step the plant sails the driver forgets its integral (``PiDriver.release``): with the
+        driveline open no pedal offset holds the car."""
         if not dt_s > 0:
             raise ValueError("dt_s must be positive")
         n = max(1, math.ceil(dt_s / MAX_PLANT_STEP_S - 1e-9))
